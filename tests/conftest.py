@@ -1,0 +1,24 @@
+"""Shared fixtures: the Eely robot on Pinocchio and MuJoCo, and seeded generators."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from usm_qp import DEFAULT_ROBOT, Robot
+
+
+@pytest.fixture(scope="session")
+def robot() -> Robot:
+    return Robot.from_mjcf(DEFAULT_ROBOT)
+
+
+@pytest.fixture(scope="session")
+def mj_model() -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_path(str(DEFAULT_ROBOT))
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20181)

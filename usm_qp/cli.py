@@ -1,0 +1,58 @@
+"""The ``usm-qp`` command line. Bad input exits with status 2 and one line, no traceback."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from usm_qp.errors import UsmQpError
+from usm_qp.paths import DEFAULT_ROBOT
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (argparse prints usage too)
+        sys.stderr.write(f"usm-qp: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from usm_qp.kinematics import Robot
+    from usm_qp.model_report import write_model_report
+
+    robot = Robot.from_mjcf(args.robot)
+    report = write_model_report(robot, Path(args.out))
+    agree = report["mujoco_agreement"]
+    print(f"{robot.path.name}: nq={report['nq']} nv={report['nv']} "
+          f"mass={report['total_mass_kg']:.2f} kg length={report['total_length_m']:.2f} m "
+          f"rank T straight/bent={report['thruster_matrix_rank']['straight']}/"
+          f"{report['thruster_matrix_rank']['bent']} "
+          f"MuJoCo-Pinocchio max |dJ|={agree['max_jacobian_error']:.1e}")
+    print(f"wrote {args.out}/model_report.json and {args.out}/model.png")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="usm-qp", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    report = sub.add_parser("report", help="model report: frames, masses, T(q) rank, agreement")
+    report.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot MJCF file")
+    report.add_argument("--out", default="results/report", help="output folder")
+    report.set_defaults(func=_cmd_report)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except UsmQpError as e:
+        sys.stderr.write(f"usm-qp: error: {e}\n")
+        return 2
+    except OSError as e:
+        sys.stderr.write(f"usm-qp: error: {e.filename or ''}: {e.strerror}\n")
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
