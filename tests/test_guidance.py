@@ -1,0 +1,111 @@
+"""WLOS guidance (thesis eq. 4.1-4.6) and the configuration guidance law (eq. 4.7-4.9)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from usm_qp.errors import ConfigError
+from usm_qp.guidance import (
+    LineOfSightGuidance,
+    WaypointPath,
+    desired_rotation,
+    end_references,
+    los_vector,
+)
+
+
+def test_desired_rotation_points_x_along_los_with_zero_roll(rng):
+    for _ in range(50):
+        v = rng.normal(size=3)
+        R = desired_rotation(v)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        np.testing.assert_allclose(R[:, 0], v / np.linalg.norm(v), atol=1e-12)
+        assert abs(R[2, 1]) < 1e-12  # body y axis horizontal: zero roll
+        assert R[2, 2] <= 1e-12  # body z axis points down (upright)
+
+
+def test_desired_rotation_matches_thesis_figure_4_5():
+    """phi = pi, psi = -pi/4, theta = pi/4 built from elemental rotations (eq. 4.4)."""
+    R = (pin.utils.rotate("x", np.pi) @ pin.utils.rotate("z", -np.pi / 4)
+         @ pin.utils.rotate("y", np.pi / 4))
+    np.testing.assert_allclose(desired_rotation(3.0 * R[:, 0]), R, atol=1e-12)
+
+
+def test_los_vector_is_cross_track_plus_lookahead(rng):
+    a, n = rng.normal(size=3), rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    p = rng.normal(size=3) * 5
+    v = los_vector(p, a, n, 3.0)
+    d = v - 3.0 * n
+    assert d @ n == pytest.approx(0.0, abs=1e-12)
+    # p + d lies on the line: its distance to a long segment through a is zero
+    seg = WaypointPath(np.array([a - 100 * n, a + 100 * n]))
+    assert seg.distance(p + d) == pytest.approx(0.0, abs=1e-9)
+    assert np.linalg.norm(d) == pytest.approx(seg.distance(p), abs=1e-9)
+
+
+def test_path_distance_matches_dense_sampling(rng):
+    path = WaypointPath(rng.normal(size=(5, 3)) * 4)
+    t = np.linspace(0, 1, 20001)[:, None]
+    samples = np.vstack([a + t * (b - a) for a, b in zip(path.waypoints[:-1],
+                                                         path.waypoints[1:], strict=True)])
+    points = rng.normal(size=(30, 3)) * 4
+    brute = np.array([np.linalg.norm(samples - p, axis=1).min() for p in points])
+    np.testing.assert_allclose(path.distance(points), brute, atol=2e-3)
+
+
+def test_bad_paths_are_rejected():
+    with pytest.raises(ConfigError, match="at least two"):
+        WaypointPath(np.array([[0.0, 0, 0]]))
+    with pytest.raises(ConfigError, match="waypoints 1 and 2 are the same"):
+        WaypointPath(np.array([[0.0, 0, 0], [1, 0, 0], [1, 0, 0]]))
+    path = WaypointPath(np.array([[0.0, 0, 0], [1, 0, 0]]))
+    with pytest.raises(ConfigError, match="lookahead"):
+        LineOfSightGuidance(path, lookahead=0.0, surge_speed=0.5)
+
+
+def _fly(guidance: LineOfSightGuidance, p, R, dt=0.05, steps=4000):
+    """A kinematic vehicle that moves at the reference body velocity (no dynamics)."""
+    segments, deviation = [], []
+    for _ in range(steps):
+        out = guidance.update(p, R)
+        segments.append(out.segment)
+        deviation.append(guidance.path.distance(p))
+        if out.finished:
+            break
+        p = p + R @ out.V_ref[:3] * dt
+        R = R @ pin.exp3(out.V_ref[3:] * dt)
+    return out, np.array(segments), np.array(deviation)
+
+
+def test_wlos_converges_and_follows_a_reversal():
+    wps = np.array([[0.0, 0, 0], [30, 0, 0], [30, 6, -3], [0, 6, -3]])  # includes a 180 deg turn
+    g = LineOfSightGuidance(WaypointPath(wps), lookahead=3.0, surge_speed=1.0,
+                            switch_distance=2.0)
+    R0 = pin.utils.rotate("x", np.pi)
+    out, segments, deviation = _fly(g, np.array([0.0, -4.0, 1.0]), R0)
+    assert out.finished
+    assert np.all(np.diff(segments) >= 0) and set(segments) == {0, 1, 2}
+    assert deviation[-1] < 0.05  # converged onto the last straight
+    assert deviation[len(deviation) // 6] < deviation[0]  # approaches from the initial offset
+
+
+def test_configuration_references(rng):
+    p_b = rng.normal(size=3)
+    R_b = pin.utils.rotate("x", np.pi) @ pin.utils.rotate("z", 0.3)
+    v = R_b @ np.array([1.0, 1.0, 0.0])  # LOS 45 deg to starboard in the base frame
+    f0, r0 = end_references(p_b, R_b, v, 0.0, 1.5, 1.7)
+    np.testing.assert_allclose(f0, p_b + R_b @ [1.5, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(r0, p_b + R_b @ [-1.7, 0, 0], atol=1e-12)
+    f1, r1 = end_references(p_b, R_b, v, 1.0, 1.5, 1.7)
+    np.testing.assert_allclose(f1 - p_b, 1.5 * v / np.linalg.norm(v), atol=1e-12)
+    fh, rh = end_references(p_b, R_b, v, 0.5, 1.5, 1.7)
+    front_b, rear_b = R_b.T @ (fh - p_b), R_b.T @ (rh - p_b)
+    assert np.degrees(np.arctan2(front_b[1], front_b[0])) == pytest.approx(22.5)
+    assert rear_b[1] > 0 and front_b[1] > 0  # both ends bend towards the path
+    assert np.linalg.norm(rear_b) == pytest.approx(1.7)
+    with pytest.raises(ConfigError, match="curve_factor"):
+        end_references(p_b, R_b, v, 1.5, 1.5, 1.7)
