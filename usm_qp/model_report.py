@@ -40,7 +40,8 @@ def mujoco_agreement(robot: Robot, n_configs: int = 20, seed: int = 0) -> dict[s
         state = robot.state(q)
         for name in robot.frame_names:
             sid = mj_model.site(name).id
-            worst_pos = max(worst_pos, float(np.abs(state.position(name) - data.site_xpos[sid]).max()))
+            dp = np.abs(state.position(name) - data.site_xpos[sid]).max()
+            worst_pos = max(worst_pos, float(dp))
             mujoco.mj_jacSite(mj_model, data, jacp, jacr, sid)
             J_mj = jacobian_to_zeta(q, np.vstack([jacp, jacr]))
             worst_jac = max(worst_jac, float(np.abs(state.jacobian(name, "world") - J_mj).max()))

@@ -81,7 +81,7 @@ class LineOfSightGuidance:
         self.segment = 0
 
     def _advance(self, p_base: np.ndarray) -> float:
-        """Switch segments per the module rule; return the along-track position on the current one."""
+        """Switch segments per the module rule; return the along-track position [m]."""
         while True:
             a, n, length = self.path.segment(self.segment)
             along = float((p_base - a) @ n)

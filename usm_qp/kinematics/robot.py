@@ -181,7 +181,7 @@ class Robot:
         return q
 
     def random_configuration(self, rng: np.random.Generator, margin: float = 0.0) -> np.ndarray:
-        """A random configuration: base pose uniform in [-1, 1]^3 and SO(3), joints within limits."""
+        """A random configuration: base in [-1, 1]^3 [m], uniform SO(3), joints within limits."""
         q = np.empty(self.nq)
         q[:3] = rng.uniform(-1.0, 1.0, 3)
         quat = rng.normal(size=4)
