@@ -109,3 +109,33 @@ def test_configuration_references(rng):
     assert np.linalg.norm(rear_b) == pytest.approx(1.7)
     with pytest.raises(ConfigError, match="curve_factor"):
         end_references(p_b, R_b, v, 1.5, 1.5, 1.7)
+
+
+@pytest.mark.parametrize("start", [(20.0, -20.0), (-20.0, 20.0)])
+def test_docking_spiral_properties(start):
+    from usm_qp.guidance.library import docking_spiral
+
+    w = docking_spiral(start, n_waypoints=40)
+    np.testing.assert_allclose(w[0, :2], start)
+    np.testing.assert_allclose(w[-1], 0.0, atol=1e-12)
+    radius = np.linalg.norm(w[:, :2], axis=1)
+    assert np.all(np.diff(radius) < 0)  # monotone approach
+    last = w[-1] - w[-2]
+    np.testing.assert_allclose(last / np.linalg.norm(last), [-1, 0, 0], atol=1e-2)
+    WaypointPath(w)  # valid: no repeated waypoints
+    w3 = docking_spiral(start, z_start=-170.0, z_end=-180.0)
+    assert w3[0, 2] == -170.0 and w3[-1, 2] == -180.0
+
+
+def test_waypoint_course_has_reversal_and_long_straights():
+    from usm_qp.guidance.library import waypoint_course
+
+    path = WaypointPath(waypoint_course())
+    d = np.diff(path.waypoints, axis=0)
+    u = d / np.linalg.norm(d, axis=1)[:, None]
+    reversal = np.degrees(np.arccos(np.clip(np.sum(u[2:] * u[:-2], axis=1), -1, 1)))
+    k = int(np.argmax(reversal))
+    assert reversal[k] > 170.0  # heading reversed across one short connecting segment
+    assert path.segment_lengths[k + 1] <= 10.0
+    assert path.segment_lengths.max() >= 40.0
+    assert np.ptp(path.waypoints[:, 2]) > 0  # 3D
