@@ -1,0 +1,1 @@
+"""Reports of runs: figures (matplotlib) and videos (MuJoCo offscreen rendering)."""
