@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
-import mujoco
-import numpy as np
-import pytest
+import os
 
-from usm_qp import DEFAULT_ROBOT, Robot
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering on the CPU; before mujoco
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from usm_qp import DEFAULT_ROBOT, Robot  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,36 @@
+"""Video rendering: frames come back from the file, with the path drawn into the scene."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from usm_qp.reports.video import render_video
+
+
+def _frames(path):
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    w, h = meta["size"]
+    return [np.frombuffer(f, dtype=np.uint8).reshape(h, w, 3) for f in reader]
+
+
+def _red_pixels(frame):
+    r, g, b = (frame[..., i].astype(int) for i in range(3))
+    return int(np.sum((r > 150) & (g < 80) & (b < 80)))
+
+
+def test_video_frames_and_path_overlay(mj_model, tmp_path):
+    qpos = np.tile(mj_model.qpos0, (6, 1))
+    qpos[:, 3:7] = [0.0, 1.0, 0.0, 0.0]  # upright
+    qpos[:, 0] = np.linspace(0.0, 1.0, 6)
+    path = np.array([[-2.0, 0.5, 0.0], [2.0, 0.5, 0.0], [3.0, 2.0, -1.0]])
+    with_path = render_video(mj_model, qpos, tmp_path / "a.mp4", waypoints=path,
+                             width=320, height=240)
+    without = render_video(mj_model, qpos, tmp_path / "b.mp4", width=320, height=240)
+    assert with_path.suffix == ".mp4"
+    frames_a, frames_b = _frames(with_path), _frames(without)
+    assert len(frames_a) == len(frames_b) == 6
+    assert _red_pixels(frames_a[0]) > 50 > _red_pixels(frames_b[0])
+    assert not np.array_equal(frames_a[0], frames_a[-1])  # the robot moved
