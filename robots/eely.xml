@@ -4,10 +4,11 @@
   <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81"/>
   <default>
     <default class="module">
-      <geom type="cylinder" zaxis="1 0 0" rgba="0.95 0.75 0.1 1" contype="1" conaffinity="0" group="1"/>
+      <geom type="cylinder" rgba="0.95 0.75 0.1 1" contype="1" conaffinity="0" group="1"/>
     </default>
     <default class="servo">
-      <joint type="hinge" limited="true" range="-1.134464014 1.134464014" damping="1" armature="0.01"/>
+      <joint type="hinge" limited="true" range="-1.134464014 1.134464014" damping="1"
+             armature="0.01"/>
     </default>
     <default class="thruster">
       <site type="cylinder" size="0.02 0.01" rgba="0.2 0.2 0.9 1" group="3"/>
@@ -23,28 +24,28 @@
       <site name="base" pos="0 0 0"/>
       <site name="cap_b" class="cap" pos="0 0 0"/>
       <inertial pos="0 0 0" mass="10.0548" diaginertia="0.036322965 0.4597984629 0.4597984629"/>
-      <geom name="module_4" class="module" pos="0 0 0" size="0.085 0.363"/>
+      <geom name="module_4" class="module" pos="0 0 0" zaxis="1 0 0" size="0.085 0.363"/>
       <site name="thruster_3" class="thruster" pos="-0.085 -0.1 0" quat="1 0 0 0"/>
       <site name="thruster_4" class="thruster" pos="-0.085 0.1 0" quat="1 0 0 0"/>
       <site name="thruster_5" class="thruster" pos="0.125 0 0" quat="0.7071067812 0 -0.7071067812 0"/>
       <body name="module_5" pos="0.363 0 0">
         <joint name="joint_5" class="servo" axis="0 0 1"/>
         <inertial pos="0.052 0 0" mass="6.156" diaginertia="0.02223855 0.016667883 0.016667883"/>
-        <geom name="module_5" class="module" pos="0.052 0 0" size="0.085 0.052"/>
+        <geom name="module_5" class="module" pos="0.052 0 0" zaxis="1 0 0" size="0.085 0.052"/>
         <body name="module_6" pos="0.104 0 0">
           <joint name="joint_6" class="servo" axis="0 1 0"/>
           <inertial pos="0.292 0 0" mass="13.0302" diaginertia="0.0470715975 0.3938714563 0.3938714563"/>
-          <geom name="module_6" class="module" pos="0.292 0 0" size="0.085 0.292"/>
+          <geom name="module_6" class="module" pos="0.292 0 0" zaxis="1 0 0" size="0.085 0.292"/>
           <site name="thruster_6" class="thruster" pos="0.237 0 0" quat="0.7071067812 0 0 0.7071067812"/>
           <site name="thruster_7" class="thruster" pos="0.347 0 0" quat="0.7071067812 0 -0.7071067812 0"/>
           <body name="module_7" pos="0.584 0 0">
             <joint name="joint_7" class="servo" axis="0 0 1"/>
             <inertial pos="0.052 0 0" mass="6.156" diaginertia="0.02223855 0.016667883 0.016667883"/>
-            <geom name="module_7" class="module" pos="0.052 0 0" size="0.085 0.052"/>
+            <geom name="module_7" class="module" pos="0.052 0 0" zaxis="1 0 0" size="0.085 0.052"/>
             <body name="module_8" pos="0.104 0 0">
               <joint name="joint_8" class="servo" axis="0 1 0"/>
               <inertial pos="0.185 0 0" mass="8.0028" diaginertia="0.028910115 0.1057536675 0.1057536675"/>
-              <geom name="module_8" class="module" pos="0.185 0 0" size="0.085 0.185"/>
+              <geom name="module_8" class="module" pos="0.185 0 0" zaxis="1 0 0" size="0.085 0.185"/>
               <site name="end_effector" pos="0.37 0 0"/>
               <site name="cap_e" class="cap" pos="0.37 0 0"/>
             </body>
@@ -54,21 +55,21 @@
       <body name="module_3" pos="-0.363 0 0">
         <joint name="joint_4" class="servo" axis="0 -1 0"/>
         <inertial pos="-0.052 0 0" mass="6.156" diaginertia="0.02223855 0.016667883 0.016667883"/>
-        <geom name="module_3" class="module" pos="-0.052 0 0" size="0.085 0.052"/>
+        <geom name="module_3" class="module" pos="-0.052 0 0" zaxis="1 0 0" size="0.085 0.052"/>
         <body name="module_2" pos="-0.104 0 0">
           <joint name="joint_3" class="servo" axis="0 0 -1"/>
           <inertial pos="-0.292 0 0" mass="13.0302" diaginertia="0.0470715975 0.3938714563 0.3938714563"/>
-          <geom name="module_2" class="module" pos="-0.292 0 0" size="0.085 0.292"/>
+          <geom name="module_2" class="module" pos="-0.292 0 0" zaxis="1 0 0" size="0.085 0.292"/>
           <site name="thruster_1" class="thruster" pos="-0.347 0 0" quat="0.7071067812 0 -0.7071067812 0"/>
           <site name="thruster_2" class="thruster" pos="-0.237 0 0" quat="0.7071067812 0 0 0.7071067812"/>
           <body name="module_1" pos="-0.584 0 0">
             <joint name="joint_2" class="servo" axis="0 -1 0"/>
             <inertial pos="-0.052 0 0" mass="6.156" diaginertia="0.02223855 0.016667883 0.016667883"/>
-            <geom name="module_1" class="module" pos="-0.052 0 0" size="0.085 0.052"/>
+            <geom name="module_1" class="module" pos="-0.052 0 0" zaxis="1 0 0" size="0.085 0.052"/>
             <body name="module_0" pos="-0.104 0 0">
               <joint name="joint_1" class="servo" axis="0 0 -1"/>
               <inertial pos="-0.31 0 0" mass="14.6718" diaginertia="0.0530018775 0.4964875988 0.4964875988"/>
-              <geom name="module_0" class="module" pos="-0.31 0 0" size="0.085 0.31"/>
+              <geom name="module_0" class="module" pos="-0.31 0 0" zaxis="1 0 0" size="0.085 0.31"/>
               <site name="rear" pos="-0.62 0 0"/>
               <site name="cap_r" class="cap" pos="-0.62 0 0"/>
             </body>

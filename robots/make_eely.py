@@ -92,7 +92,8 @@ def body_xml(i: int, indent: str) -> list[str]:
     lines = [
         f'{indent}<inertial pos="{fmt(cx, 0, 0)}" mass="{mass:.10g}" '
         f'diaginertia="{fmt(*cylinder_inertia(mass, LENGTHS[i]))}"/>',
-        f'{indent}<geom name="module_{i}" class="module" pos="{fmt(cx, 0, 0)}" '
+        # zaxis on the geom itself: Pinocchio 4.1 ignores orientations inherited from a class
+        f'{indent}<geom name="module_{i}" class="module" pos="{fmt(cx, 0, 0)}" zaxis="1 0 0" '
         f'size="{fmt(RADIUS, LENGTHS[i] / 2.0)}"/>',
     ]
     for j, (module, pos, axis) in enumerate(THRUSTERS, start=1):
@@ -165,10 +166,11 @@ def eely_xml() -> str:
   <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81"/>
   <default>
     <default class="module">
-      <geom type="cylinder" zaxis="1 0 0" rgba="0.95 0.75 0.1 1" contype="1" conaffinity="0" group="1"/>
+      <geom type="cylinder" rgba="0.95 0.75 0.1 1" contype="1" conaffinity="0" group="1"/>
     </default>
     <default class="servo">
-      <joint type="hinge" limited="true" range="{lim}" damping="{JOINT_DAMPING:g}" armature="{ARMATURE:g}"/>
+      <joint type="hinge" limited="true" range="{lim}" damping="{JOINT_DAMPING:g}"
+             armature="{ARMATURE:g}"/>
     </default>
     <default class="thruster">
       <site type="cylinder" size="0.02 0.01" rgba="0.2 0.2 0.9 1" group="3"/>

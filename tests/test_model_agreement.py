@@ -117,3 +117,19 @@ def test_straight_thruster_matrix_lacks_roll(robot):
     """Straight, no thruster has roll authority: row 4 (roll moment) of T is zero."""
     T = robot.thruster_matrix(robot.neutral())
     np.testing.assert_allclose(T[3], 0.0, atol=1e-12)
+
+
+def test_collision_geometry_agrees(robot, mj_model, rng):
+    """Pinocchio's geometry model (from the same MJCF) places every module as MuJoCo does."""
+    import pinocchio as pin
+
+    geom_data = robot.geometry.createData()
+    for q in _configs(robot, rng)[:5]:
+        data = _mj_at(mj_model, q)
+        state = robot.state(q)
+        pin.updateGeometryPlacements(robot.model, state.data, robot.geometry, geom_data)
+        for k, obj in enumerate(robot.geometry.geometryObjects):
+            gid = mj_model.geom(obj.name).id
+            M = geom_data.oMg[k]
+            np.testing.assert_allclose(M.translation, data.geom_xpos[gid], atol=TOL)
+            np.testing.assert_allclose(M.rotation, data.geom_xmat[gid].reshape(3, 3), atol=TOL)

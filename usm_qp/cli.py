@@ -32,17 +32,45 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from usm_qp.scenarios import load_scenario, run_scenario, write_outputs
+
+    scenario = load_scenario(args.scenario, allocation_method=args.allocation,
+                             allocation_solver=args.solver, resolution=args.resolution)
+    out = Path(args.out or f"results/{scenario.name}")
+    result = run_scenario(scenario)
+    write_outputs(result, out)
+    m = result.metrics
+    extra = {k: v for k, v in m.items() if k.endswith(("_m", "_deg", "_mps"))}
+    print(f"{scenario.name}: {m['duration_s']:.1f} s simulated, realtime factor "
+          f"{m['realtime_factor']:.1f}, controller {m['controller_time_us']['median']:.0f} us "
+          f"(p95 {m['controller_time_us']['p95']:.0f}), saturation "
+          f"{m['saturation_fraction']:.1%}" + "".join(f", {k}={v:.4g}" for k, v in extra.items()))
+    print(f"wrote {out}/metrics.json, timeseries.npz, trajectory.png, velocities.png, thrust.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The ``usm-qp`` argument parser with its subcommands."""
     parser = _Parser(prog="usm-qp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     report = sub.add_parser("report", help="model report: frames, masses, T(q) rank, agreement")
     report.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot MJCF file")
     report.add_argument("--out", default="results/report", help="output folder")
     report.set_defaults(func=_cmd_report)
+    run = sub.add_parser("run", help="run a scenario TOML: metrics.json, time series, plots")
+    run.add_argument("scenario", help="scenario file (tasks/*.toml)")
+    run.add_argument("--out", help="output folder (default results/<scenario name>)")
+    run.add_argument("--allocation", choices=("pinv", "qp"), help="thrust allocation method")
+    run.add_argument("--solver", help="QP back-end name (qpsolvers)")
+    run.add_argument("--resolution", choices=("srmtp", "hqp"),
+                     help="task-stack resolution (for task-stack scenarios)")
+    run.set_defaults(func=_cmd_run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point: run a subcommand; user errors print one line and return 2."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

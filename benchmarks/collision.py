@@ -1,0 +1,69 @@
+"""Benchmark: one collision step (SPEC 6) against the thesis obstacle course.
+
+3 CAPs + 9 module capsules of the Eely against ``robots/scenes/course.xml`` (8 cylinders):
+broad phase (numpy) + narrow phase (Coal, signed) + distance Jacobians, i.e.
+``World.distances(state, influence=d_i)`` from an already computed KinematicState.
+Configurations: seeded, bent, collision-free (every geometry >= 5 cm from every obstacle),
+the base along the course's centre line (most have many pairs inside d_i). Prints the
+median and quartiles per call.
+
+    .venv/bin/python benchmarks/collision.py [--influence 1.0] [--repeat 2000] [--tolerance 1e-9]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from usm_qp import DEFAULT_ROBOT, Robot
+from usm_qp.collision import World
+from usm_qp.paths import SCENES_DIR
+
+
+def configurations(robot: Robot, world: World, n: int, seed: int = 2018) -> list[np.ndarray]:
+    """Seeded, collision-free bent configurations with the base along the course."""
+    rng = np.random.default_rng(seed)
+    qs = []
+    for x in np.linspace(3.0, 13.0, 10 * n):
+        q = robot.random_configuration(rng, margin=0.6)
+        q[:3] = [x, rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)]
+        q[3:7] = [1.0, 0.0, 0.0, 0.0]  # upright, heading +x
+        if world.distances(robot.state(q), influence=0.05).distance.size == 0:
+            qs.append(q)  # every geometry at least 5 cm from every obstacle
+    step = max(1, len(qs) // n)
+    return qs[::step][:n]
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--influence", type=float, default=1.0, help="d_i [m]")
+    parser.add_argument("--repeat", type=int, default=2000, help="calls per configuration")
+    parser.add_argument("--configurations", type=int, default=20)
+    parser.add_argument("--tolerance", type=float, default=1e-9, help="GJK/EPA tolerance [m]")
+    args = parser.parse_args(argv)
+    robot = Robot.from_mjcf(DEFAULT_ROBOT)
+    world = World.from_mjcf(SCENES_DIR / "course.xml", tolerance=args.tolerance)
+    states = [robot.state(q) for q in configurations(robot, world, args.configurations)]
+    pairs = [len(world.distances(s, influence=args.influence)) for s in states]
+    times = []
+    for state in states:
+        world.distances(state, influence=args.influence)  # warm
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            world.distances(state, influence=args.influence)
+            times.append(time.perf_counter() - t0)
+    us = np.array(times) * 1e6
+    q1, med, q3 = np.percentile(us, [25, 50, 75])
+    names = world.colliders(robot).names
+    print(f"collision step: {len(names)} robot geometries x {len(world.obstacles)} obstacles, "
+          f"d_i = {args.influence} m, GJK/EPA tolerance {args.tolerance:g} m, "
+          f"{len(states)} configurations x {args.repeat} calls")
+    print(f"pairs within d_i per configuration: min {min(pairs)}, median "
+          f"{int(np.median(pairs))}, max {max(pairs)}")
+    print(f"median {med:.1f} us  (quartiles {q1:.1f} / {q3:.1f} us; target <= 30 us)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,193 @@
+"""Hydrodynamics: a plain-loop reference, restoring forces, added mass, drift and surge."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from usm_qp.control.added_mass import BaseInertia
+from usm_qp.kinematics.mujoco_convert import velocity_map
+from usm_qp.paths import TASKS_DIR
+from usm_qp.scenarios import load_scenario, run_scenario
+from usm_qp.scenarios.metrics import attitude_from_upright
+from usm_qp.simulation import HydroParams, Simulator, constant_current
+
+
+def reference_wrench(p: HydroParams, sim: Simulator, current, acc):
+    """Per-module loop of the same model, with 200-point midpoint quadrature (world frame)."""
+    d, sl = sim.data, sim.body_ids
+    mods = sorted(sim.robot.modules, key=lambda m: sim.model.body(m.name).id)
+    forces, torques = [], []
+    for k, mod in enumerate(mods):
+        R = d.ximat[sl][k].reshape(3, 3)
+        w = d.cvel[sl][k, :3]
+        v = d.cvel[sl][k, 3:] + np.cross(w, d.xipos[sl][k] - d.subtree_com[1]) - current
+        vb, wb = R.T @ v, R.T @ w
+        r, L, m = mod.radius, mod.length, mod.mass
+        f, mom = np.zeros(3), np.zeros(3)
+        f[0] = -0.5 * p.rho * p.skin_friction * 2 * np.pi * r * L * abs(vb[0]) * vb[0]
+        is_front, is_tail = mod.index == 8, mod.index == 0
+        if (is_front and vb[0] > 0) or (is_tail and vb[0] < 0):
+            f[0] -= 0.5 * p.rho * p.nose_drag * np.pi * r**2 * abs(vb[0]) * vb[0]
+        xs = (np.arange(200) + 0.5) / 200 * L - L / 2
+        for x in xs:
+            vp = vb + np.cross(wb, [x, 0, 0])
+            vp[0] = 0.0
+            df = -0.5 * p.rho * p.cross_flow * 2 * r * np.linalg.norm(vp) * vp * (L / 200)
+            f += df
+            mom += np.cross([x, 0, 0], df)
+        skin = 0.5 * p.rho * p.skin_friction * 2 * np.pi * r * L * r**3
+        mom[0] = -(p.roll_damping * L + skin * abs(wb[0])) * wb[0]
+        m_cross = p.rho * np.pi * r**2 * L
+        f[0] += (m_cross - 0.1 * m) * (acc[k] @ R[:, 0])
+        buoyancy = np.array([0.0, 0.0, m * p.gravity])
+        F = R @ f + buoyancy + np.array([0.0, 0.0, m_cross * p.gravity])
+        Tq = R @ mom + np.cross(R @ [0.0, 0.0, -p.cb_offset], buoyancy)
+        forces.append(F)
+        torques.append(Tq)
+    return np.array(forces), np.array(torques)
+
+
+def test_vectorised_wrench_matches_loop_reference(robot, rng):
+    params = HydroParams()
+    sim = Simulator(robot, params)
+    q = robot.random_configuration(rng)
+    sim.reset(q, rng.normal(size=robot.nv) * 0.5)
+    mujoco.mj_forward(sim.model, sim.data)
+    current = np.array([0.1, -0.2, 0.05])
+    acc = rng.normal(size=(9, 3))
+    v, w = sim._cm_velocity()
+    R = sim.data.ximat[sim.body_ids]
+    force, torque = sim.hydro.wrench(R, v, w, current, acc)
+    f_ref, t_ref = reference_wrench(params, sim, current, acc)
+    # 2-point Gauss vs 200-point quadrature of |v|v along a module: a few percent at most
+    np.testing.assert_allclose(force, f_ref, rtol=0.0, atol=0.03 * np.abs(f_ref).max())
+    np.testing.assert_allclose(torque, t_ref, rtol=0.0, atol=0.05 * np.abs(t_ref).max())
+
+
+def test_pure_translation_is_exact_and_relative_to_the_water(robot):
+    """Moving at V through still water is the same as resting in a current -V."""
+    sim = Simulator(robot)
+    q = robot.neutral()
+    zeta = np.zeros(robot.nv)
+    zeta[:3] = [0.3, 0.2, -0.1]
+    sim.reset(q, zeta)
+    v, w = sim._cm_velocity()
+    R = sim.data.ximat[sim.body_ids]
+    f_moving, _ = sim.hydro.wrench(R, v, w, np.zeros(3))
+    sim.reset(q)
+    v0, w0 = sim._cm_velocity()
+    f_current, _ = sim.hydro.wrench(R, v0, w0, -(R.reshape(-1, 3, 3)[0] @ zeta[:3]))
+    np.testing.assert_allclose(f_moving, f_current, atol=1e-12)
+    f_ref, _ = reference_wrench(HydroParams(), sim, -(R.reshape(-1, 3, 3)[0] @ zeta[:3]),
+                                np.zeros((9, 3)))
+    np.testing.assert_allclose(f_current, f_ref, atol=1e-9)
+
+
+def test_buoyancy_is_neutral_and_restoring(robot):
+    sim = Simulator(robot)
+    q = robot.neutral()
+    sim.reset(q)
+    sim.step(0.002, np.zeros(7))
+    lift = sim.data.xfrc_applied[sim.body_ids, 2].sum()
+    added = sum(sim.model.body_mass[1:]) - robot.total_mass
+    assert lift == pytest.approx((robot.total_mass + added) * 9.81, rel=1e-12)
+    # rolled +20 deg: the buoyancy torque about the body x axis is negative (restoring)
+    R = pin.Quaternion(q[3:7]).toRotationMatrix() @ pin.rpy.rpyToMatrix(0.35, 0, 0)
+    q[3:7] = pin.Quaternion(R).coeffs()
+    sim.reset(q)
+    sim.step(0.002, np.zeros(7))
+    torque = sim.data.xfrc_applied[sim.body_ids, 3:].sum(axis=0)
+    assert (R.T @ torque)[0] < 0.0
+
+
+def test_simulator_inertia_equals_controller_m11(robot, rng):
+    """MuJoCo's augmented bodies plus the surge correction = CRBA + added mass (M11)."""
+    sim = Simulator(robot)
+    inertia = BaseInertia(robot)
+    for _ in range(3):
+        q = robot.random_configuration(rng)
+        sim.reset(q)
+        M = np.zeros((sim.model.nv, sim.model.nv))
+        mujoco.mj_fullM(sim.model, sim.data, M)  # MuJoCo 4 signature (m, d, dst)
+        S = velocity_map(q)
+        M_zeta = S.T @ M @ S
+        rigid = inertia.matrix(q) - _axial_correction(inertia, q)
+        np.testing.assert_allclose(M_zeta[:6, :6], rigid, atol=1e-6 * np.abs(rigid).max())
+
+
+def _axial_correction(inertia: BaseInertia, q):
+    saved = inertia.axial.copy()
+    full = inertia.matrix(q)
+    inertia.axial[:] = 0.0
+    rigid = inertia.matrix(q)
+    inertia.axial[:] = saved
+    return full - rigid
+
+
+def test_surge_acceleration_sees_the_added_mass(robot):
+    """With drag off, 80 N of surge thrust accelerates m + 0.1 m, not m + m_cross."""
+    params = HydroParams(skin_friction=0.0, nose_drag=0.0, cross_flow=0.0)
+    sim = Simulator(robot, params)
+    sim.reset(robot.neutral())
+    thrust = np.array([0, 0, 40.0, 40.0, 0, 0, 0])
+    sim.step(0.5, thrust)
+    v0 = sim.zeta[0]
+    sim.step(0.5, thrust)
+    accel = (sim.zeta[0] - v0) / 0.5
+    expected = 80.0 / (1.1 * robot.total_mass)
+    assert accel == pytest.approx(expected, rel=0.01)
+
+
+def _scenario(name, **changes):
+    s = load_scenario(TASKS_DIR / f"{name}.toml")
+    return dataclasses.replace(s, **changes)
+
+
+def test_drift_holds_depth_and_restores_roll():
+    result = run_scenario(_scenario("drift"))
+    assert result.metrics["duration_s"] == pytest.approx(60.0)
+    assert result.metrics["depth_drift_m"] < 0.02
+    assert result.metrics["final_roll_deg"] < 3.0
+    start = attitude_from_upright(result.log.q[0])[0]
+    assert start == pytest.approx(30.0, abs=1e-6)
+
+
+def test_roll_is_restored_by_the_buoyancy_couple_only():
+    """With the CB at the CG (no couple) the released 30 deg roll stays."""
+    s = _scenario("drift", duration_s=10.0)
+    s = dataclasses.replace(s, hydrodynamics=dataclasses.replace(s.hydrodynamics,
+                                                                 cb_offset=0.0))
+    result = run_scenario(s)
+    assert abs(attitude_from_upright(result.log.q[-1])[0]) == pytest.approx(30.0, abs=0.5)
+
+
+def analytic_surge_speed(s) -> float:
+    """80 N = 1/2 rho u^2 (C_f 2 pi r L + C_n pi r^2), from the scenario's coefficients."""
+    h, r, total_length = s.hydrodynamics, 0.085, 3.30
+    area = h.skin_friction * 2 * np.pi * r * total_length + h.nose_drag * np.pi * r**2
+    return float(np.sqrt(2 * sum(s.control.thrust) / (1026.0 * area)))
+
+
+@pytest.mark.parametrize("hydro_hz", [500.0, 100.0])
+def test_surge_terminal_speed_is_analytic(hydro_hz):
+    s = _scenario("surge", duration_s=25.0)
+    s = dataclasses.replace(s, simulation=dataclasses.replace(s.simulation, hydro_hz=hydro_hz))
+    result = run_scenario(s)
+    speed = result.metrics["final_surge_speed_mps"]
+    assert speed == pytest.approx(analytic_surge_speed(s), rel=0.05)
+    assert speed == pytest.approx(2.995, rel=0.005)  # the value in docs/hydrodynamics.md
+
+
+def test_time_varying_current_drags_the_robot(robot):
+    from usm_qp.simulation import table_current
+
+    sim = Simulator(robot, current=table_current([0.0, 1.0], [[0, 0, 0], [0, 0.5, 0]]))
+    sim.reset(robot.neutral())
+    sim.step(3.0, np.zeros(7))
+    assert sim.data.qvel[1] > 0.05  # pushed along +y by the current
+    assert constant_current([1, 2, 3])(5.0).tolist() == [1, 2, 3]

@@ -1,0 +1,221 @@
+"""Signed distances between the robot and the obstacles, and their Jacobians (SPEC 6).
+
+Sign conventions (docs/collision.md):
+
+* ``distance`` d [m] is Coal's signed distance: positive when apart, negative when
+  penetrating (minus the penetration depth);
+* ``normal`` n is the unit vector along which the robot must move to increase d: from the
+  obstacle's witness point towards the robot's when apart, so that always
+  ``point_robot = point_obstacle + d n``;
+* the distance Jacobian is ``d_dot = n^T J_p(point_robot) zeta`` with J_p the world-frame
+  point Jacobian of the robot-side witness point on its body (obstacles are static), the
+  derivative of eq. 4.16 used by eq. 4.18 and by the velocity damper.
+
+Degenerate queries (Coal returns a zero normal, e.g. a CAP exactly at a sphere's centre)
+fall back to the direction from the obstacle geom's centre to the robot's witness point,
+then to world +z; the obstacle witness point is then ``point_robot - d n``. Never NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from usm_qp.collision.pairs import PairWorkspace
+from usm_qp.collision.robot_geometry import ModuleShape, RobotColliders
+from usm_qp.collision.scene import Obstacle, load_obstacles
+from usm_qp.errors import ModelError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from usm_qp.kinematics import KinematicState, Robot
+
+_UP = np.array([0.0, 0.0, 1.0])
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
+_CROSS = _LEVI_CIVITA.reshape(3, 9).T.copy()  # (p n^T).ravel() @ _CROSS = p x n
+
+
+@dataclass(frozen=True)
+class Distance:
+    """One robot geometry against one obstacle (signed, with witness points; SPEC 6)."""
+
+    geometry: str  # robot collider: CAP site or module name
+    obstacle: str
+    distance: float  # [m], negative when penetrating
+    point_robot: np.ndarray  # (3,) world [m]
+    point_obstacle: np.ndarray  # (3,) world [m]
+    normal: np.ndarray  # (3,) unit, obstacle -> robot
+
+
+@dataclass(frozen=True)
+class Distances:
+    """Every (robot geometry, obstacle) pair closer than the influence distance.
+
+    Row i: ``geometries[i]`` against ``obstacles[i]``; ``J[i]`` is the distance Jacobian
+    row n_i^T J_p(point_robot_i) (nv,), so ``d_dot = J zeta``.
+    """
+
+    geometries: tuple[str, ...]
+    obstacles: tuple[str, ...]
+    distance: np.ndarray  # (k,) [m]
+    point_robot: np.ndarray  # (k, 3)
+    point_obstacle: np.ndarray  # (k, 3)
+    normal: np.ndarray  # (k, 3)
+    J: np.ndarray  # (k, nv)
+
+    def __len__(self) -> int:
+        return len(self.geometries)
+
+    def __iter__(self):
+        return (self.item(i) for i in range(len(self)))
+
+    def item(self, i: int) -> Distance:
+        """Row i as a :class:`Distance`."""
+        return Distance(self.geometries[i], self.obstacles[i], float(self.distance[i]),
+                        self.point_robot[i], self.point_obstacle[i], self.normal[i])
+
+
+class World:
+    """Static obstacles as Coal shapes, queried against a robot's CAPs and modules.
+
+    ``tolerance`` is GJK's and EPA's (Coal's ``gjk_tolerance`` / ``epa_tolerance``) [m].
+    The robot's colliders are built on first use from ``state.robot`` (CAP points and
+    module capsules, or cylinders with ``module_shape="cylinder"``).
+    """
+
+    def __init__(self, obstacles: list[Obstacle], path: Path | None = None,
+                 module_shape: ModuleShape = "capsule", tolerance: float = 1e-9):
+        if not obstacles:
+            raise ModelError(f"{path or 'world'}: no obstacles")
+        if not (np.isfinite(tolerance) and tolerance > 0):
+            raise ModelError(f"tolerance must be positive and finite, got {tolerance!r}")
+        if module_shape not in ("capsule", "cylinder"):
+            raise ModelError(f"module_shape must be 'capsule' or 'cylinder', not {module_shape!r}")
+        self.obstacles = list(obstacles)
+        self.path = path
+        self.module_shape = module_shape
+        self.tolerance = float(tolerance)
+        self.obstacle_names = [o.name for o in self.obstacles]
+        self._geoms = [g for o in self.obstacles for g in o.geoms]
+        self._owner = [i for i, o in enumerate(self.obstacles) for _ in o.geoms]
+        lower = np.array([g.aabb_lower for g in self._geoms])  # (G, 3) world AABBs
+        upper = np.array([g.aabb_upper for g in self._geoms])
+        self._box_centre, self._box_half = (lower + upper) / 2, (upper - lower) / 2
+        self._centre = np.array([g.placement.translation for g in self._geoms])
+        self._compound = any(len(o.geoms) > 1 for o in self.obstacles)
+        self._robot = None
+
+    @classmethod
+    def from_mjcf(cls, path: str | Path, **kwargs) -> World:
+        """Obstacles of a scene MJCF (bodies/geoms named ``obstacle_*``); see scene.py."""
+        return cls(load_obstacles(path), Path(path), **kwargs)
+
+    def colliders(self, robot: Robot) -> RobotColliders:
+        """The robot's colliders (built once per robot, with the pair workspace)."""
+        if self._robot is not robot:
+            rc = RobotColliders.from_robot(robot, self.module_shape)
+            self._pairs = PairWorkspace(rc, self._geoms, self.tolerance)
+            self._rc, self._robot = rc, robot
+            self._all = list(range(len(rc.names)))
+            self._reach_key = None
+        return self._rc
+
+    # -- queries ---------------------------------------------------------------------
+    def _near(self, idx, influence: float) -> np.ndarray:
+        """Broad phase (k, G): bounding sphere of each collider within ``influence`` of a
+        world AABB of each obstacle geom (squared distances, no sqrt)."""
+        gap = np.abs(self._pairs.centres(idx)[:, None] - self._box_centre)  # (k, G, 3)
+        gap -= self._box_half
+        np.maximum(gap, 0.0, out=gap)
+        key = (influence, tuple(idx))
+        if key != self._reach_key:  # (R_i + d_i)^2, cached across ticks
+            reach = self._rc.bound_radius[idx] + influence
+            self._reach_key, self._reach2 = key, (reach * reach)[:, None]
+        return np.einsum("kgj,kgj->kg", gap, gap) < self._reach2
+
+    def distance(self, state: KinematicState, name: str) -> Distance:
+        """Signed distance from robot geometry ``name`` to the nearest obstacle."""
+        i = self.colliders(state.robot).collider_index(name)
+        self._pairs.update(state)
+        pairs = self._pairs.compute(np.ones((1, len(self._geoms)), dtype=bool), [i])
+        d, p_r, coal_normal, p = min((self._pairs.read(p) + (p,) for p in pairs),
+                                     key=lambda r: r[0])
+        g = p % len(self._geoms)
+        n = self._normals(np.array([d]), p_r[None], -coal_normal[None], [g])[0]
+        return Distance(name, self.obstacle_names[self._owner[g]], float(d), p_r,
+                        p_r - d * n, n)
+
+    def _normals(self, d, P, N, geoms) -> np.ndarray:
+        """Unit normals (k, 3) from Coal's (negated); zero or NaN ones fall back."""
+        nn = np.einsum("kj,kj->k", N, N)
+        if nn.size and nn.min() > 0.25:  # the usual case (NaN fails the test too):
+            return N  # Coal's normals are unit already
+        N = N.copy()
+        for k in np.flatnonzero(~(nn > 0.25)):
+            v = P[k] - self._centre[geoms[k]]
+            nv = np.linalg.norm(v)
+            N[k] = v / nv if nv > 1e-12 else _UP
+        return N / np.linalg.norm(N, axis=1)[:, None]
+
+    def distances(self, state: KinematicState, names: Sequence[str] | None = None,
+                  influence: float = 1.0) -> Distances:
+        """Every pair (robot geometry in ``names``, obstacle) with d < ``influence`` [m].
+
+        ``names`` defaults to every collider (CAPs, then modules). The broad phase (numpy)
+        skips pairs whose bounding sphere and obstacle-geom AABB are ``influence`` apart
+        or more; one ``pin.computeDistances`` call runs Coal on the rest. For an obstacle
+        of several geoms, the row is its nearest geom.
+        """
+        rc = self.colliders(state.robot)
+        idx = self._all if names is None else [rc.collider_index(n) for n in names]
+        self._pairs.update(state)
+        pairs = self._pairs.compute(self._near(idx, influence), idx)
+        pairs, d, P, N = self._pairs.read_many(pairs, influence)
+        if not pairs:
+            z3 = np.zeros((0, 3))
+            return Distances((), (), d, z3, z3, z3, np.zeros((0, state.robot.nv)))
+        G = len(self._geoms)
+        collider = [p // G for p in pairs]
+        geom = [p % G for p in pairs]
+        owner = [self._owner[g] for g in geom]
+        if self._compound:  # keep the nearest geom per (collider, obstacle)
+            best: dict[tuple[int, int], int] = {}
+            for k, key in enumerate(zip(collider, owner, strict=True)):
+                if key not in best or d[k] < d[best[key]]:
+                    best[key] = k
+            sel = sorted(best.values())
+            collider, geom, owner = ([x[k] for k in sel] for x in (collider, geom, owner))
+            d, P, N = d[sel], P[sel], N[sel]
+        N = self._normals(d, P, -N, geom)  # Coal's normal points robot -> obstacle
+        return Distances(tuple(rc.names[i] for i in collider),
+                         tuple(self.obstacle_names[o] for o in owner), d, P,
+                         P - d[:, None] * N, N, self.jacobian_rows(state, collider, P, N))
+
+    def jacobian_rows(self, state: KinematicState, collider_idx: Sequence[int],
+                      points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """Rows n_k^T J_p(p_k) (k, nv): d_dot of each pair (eq. 4.18 with n as direction).
+
+        ``state.data.J`` holds every joint's world-frame Jacobian (spatial velocity at
+        the world origin), so the point velocity is ``v + w x p`` on the body's support:
+        n^T (v + w x p) = [n; p x n]^T [v; w].
+        """
+        rc = self.colliders(state.robot)
+        if len(collider_idx) == 0:
+            return np.zeros((0, state.robot.nv))
+        k = len(points)
+        W = np.empty((k, 6))
+        W[:, :3] = normals
+        outer = (points[:, :, None] * normals[:, None, :]).reshape(k, 9)
+        W[:, 3:] = outer @ _CROSS  # p x n
+        return (W @ state.data.J) * rc.support_mask.take(np.asarray(collider_idx), axis=0)
+
+    def distance_jacobian(self, state: KinematicState, result: Distance) -> np.ndarray:
+        """d_dot = n^T J_p(point_robot) zeta as a (nv,) row, for a :class:`Distance`."""
+        i = self.colliders(state.robot).collider_index(result.geometry)
+        return self.jacobian_rows(state, [i], result.point_robot[None], result.normal[None])[0]

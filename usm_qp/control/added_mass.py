@@ -1,0 +1,89 @@
+"""Added mass of the USM modules (SPEC section 2, Schjolberg & Fossen 1994), shared by the
+dynamic controller's M11 and the simulator, so that both use one model.
+
+Each module is a cylinder of length l and radius r; its added mass about its centre, in
+module axes (x forward, y starboard, z down), is diagonal:
+
+    M_A,i = diag(0.1 m_i, rho pi r^2 l, rho pi r^2 l, 0, rho pi r^2 l^3 / 12, rho pi r^2 l^3 / 12)
+
+(strip theory for a slender cylinder: the 2D cross-flow added mass rho pi r^2 per unit
+length, integrated for translation and, weighted by x^2, for pitch and yaw; the axial
+term 0.1 m is the usual engineering estimate; roll has none for a circular section).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from usm_qp.kinematics.robot import Module, Robot
+
+RHO_WATER = 1026.0  # [kg/m^3]
+
+
+def module_added_mass(module: Module, rho: float = RHO_WATER) -> np.ndarray:
+    """Diagonal of M_A,i [kg, kg, kg, kg m^2, kg m^2, kg m^2] about the module centre."""
+    cross = rho * np.pi * module.radius**2 * module.length
+    rot = cross * module.length**2 / 12.0
+    return np.array([0.1 * module.mass, cross, cross, 0.0, rot, rot])
+
+
+def added_mass_table(modules: Sequence[Module], rho: float = RHO_WATER) -> np.ndarray:
+    """(n_modules, 6) diagonals of every module's added mass, in module order."""
+    return np.array([module_added_mass(m, rho) for m in modules])
+
+
+class BaseInertia:
+    """M11(q) of thesis eq. 3.6: the base 6 x 6 block of the system inertia, added mass included.
+
+    The added mass of each module splits into a rigid-body part, the cross-flow mass
+    m_c = rho pi r^2 l at the centre with inertia diag(0, I_r, I_r), and an axial
+    correction c = 0.1 m - m_c along the module axis. The rigid part goes into a copy of
+    the Pinocchio model, so one CRBA gives M_dry + M_rigid; the correction adds
+    sum_i c_i j_i^T j_i with j_i = x_i^T J_c,i (the axial row of the module-centre
+    Jacobian). The simulator uses the same split (:mod:`usm_qp.simulation.simulator`).
+    """
+
+    def __init__(self, robot: Robot, rho: float = RHO_WATER):
+        self.robot = robot
+        self.table = added_mass_table(robot.modules, rho)
+        self.model = pin.Model(robot.model)  # our own copy with augmented inertias
+        self.joint_ids = []
+        self.levers = []
+        for module, diag in zip(robot.modules, self.table, strict=True):
+            jid = robot.model.frames[robot.model.getFrameId(module.joint_frame)].parentJoint
+            dry = robot.model.inertias[jid]
+            rigid = pin.Inertia(diag[1], dry.lever, np.diag([0.0, diag[4], diag[5]]))
+            self.model.inertias[jid] = dry + rigid
+            self.joint_ids.append(jid)
+            self.levers.append(np.array(dry.lever))
+        self.levers = np.array(self.levers)
+        self.axial = self.table[:, 0] - self.table[:, 1]  # c_i < 0 [kg]
+        self.data = self.model.createData()
+
+    def matrix(self, q: np.ndarray) -> np.ndarray:
+        """M11(q) [kg, kg m, kg m^2] in the base frame, rows/columns [v_b^b; w_b^b].
+
+        It depends on the joint angles q[7:] only (base-frame quantity).
+        """
+        M = pin.crba(self.model, self.data, q, pin.Convention.WORLD)[:6, :6].copy()
+        oMi = self.data.oMi
+        H = np.array([oMi[j].homogeneous for j in self.joint_ids])  # world from module joint
+        R, base = H[:, :3, :3], oMi[1]
+        centre = H[:, :3, 3] + (R @ self.levers[:, :, None])[:, :, 0] - base.translation
+        # in base axes: module axis x_i and centre p_i; axial row [x_i; p_i x x_i]
+        x = R[:, :, 0] @ base.rotation
+        p = centre @ base.rotation
+        rows = np.empty((len(x), 6))
+        rows[:, :3] = x
+        rows[:, 3] = p[:, 1] * x[:, 2] - p[:, 2] * x[:, 1]
+        rows[:, 4] = p[:, 2] * x[:, 0] - p[:, 0] * x[:, 2]
+        rows[:, 5] = p[:, 0] * x[:, 1] - p[:, 1] * x[:, 0]
+        return M + (rows.T * self.axial) @ rows
+
+    def added(self, q: np.ndarray) -> np.ndarray:
+        """The added-mass part of M11(q) alone."""
+        dry = pin.crba(self.robot.model, self.robot.model.createData(), q)[:6, :6]
+        return self.matrix(q) - dry

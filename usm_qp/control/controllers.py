@@ -1,0 +1,108 @@
+"""Controllers that the closed loop calls once per control tick (thesis fig. 3.1).
+
+Each is called as ``controller(q, zeta, t, dt) -> ControlOutput`` with the Pinocchio
+configuration, the system velocity zeta (eq. 2.4), the time and the control period, and
+returns thrust commands [N] and joint references [rad] with per-part timings.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from usm_qp.control.added_mass import BaseInertia
+from usm_qp.control.allocation import AllocationResult, ThrustAllocator
+from usm_qp.control.dynamic import DynamicController, PoseLoop
+from usm_qp.errors import ModelError
+from usm_qp.kinematics import Robot
+
+TIMING_PARTS = ("kinematics", "collision", "solve", "allocation")
+
+
+@dataclass
+class ControlOutput:
+    """One tick: thrust command u [N], joint references, and what led to them.
+
+    A controller gives either ``joint_ref`` or ``joint_rate`` (the joint part of zeta_r,
+    which the loop integrates into the servo references), or neither (joints held).
+    """
+
+    thrust: np.ndarray
+    joint_ref: np.ndarray | None = None  # absolute joint references [rad], or
+    joint_rate: np.ndarray | None = None  # qdot_r [rad/s], integrated by the loop
+    V_r: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))  # [m/s, rad/s]
+    tau_c: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))  # [N, N m]
+    allocation: AllocationResult | None = None
+    timing: dict[str, float] = field(default_factory=lambda: dict.fromkeys(TIMING_PARTS, 0.0))
+
+
+class OpenLoopThrust:
+    """Constant thrust per thruster [N] (zero: an uncontrolled drift); joints held."""
+
+    def __init__(self, thrust, joint_ref=None):
+        self.thrust = np.asarray(thrust, dtype=float)
+        self.joint_ref = None if joint_ref is None else np.asarray(joint_ref, dtype=float)
+
+    def __call__(self, q, zeta, t, dt) -> ControlOutput:
+        return ControlOutput(self.thrust.copy(), self.joint_ref)
+
+
+class StationKeeping:
+    """Hold a base pose: pose loop -> dynamic controller (eq. 3.6-3.7) -> allocation.
+
+    The joints hold ``joint_ref``; V_r comes from :class:`PoseLoop` and V_dot_r is its
+    finite difference over one tick.
+
+    T(q) and M11(q) are base-frame quantities that depend on the joint angles only; with
+    ``reuse_tol`` > 0 [rad] they are recomputed (one KinematicState, one CRBA) only when
+    some joint has moved more than that since, and the base pose comes straight from q.
+    ``reuse_tol = 0`` recomputes every tick.
+    """
+
+    def __init__(self, robot: Robot, target: pin.SE3, pose_loop: PoseLoop,
+                 dynamic: DynamicController, allocator: ThrustAllocator, joint_ref,
+                 reuse_tol: float = 0.0):
+        self.robot = robot
+        self.target = target
+        self.pose_loop = pose_loop
+        self.dynamic = dynamic
+        self.allocator = allocator
+        self.joint_ref = np.asarray(joint_ref, dtype=float)
+        self.inertia = BaseInertia(robot)
+        self.reuse_tol = float(reuse_tol)
+        base_frame = robot.model.frames[robot.frame_id("base")]
+        if base_frame.parentJoint != 1:
+            raise ModelError("the 'base' site must sit on the root (free-joint) body")
+        self._base_in_root = pin.SE3(base_frame.placement)
+        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._V_r_prev: np.ndarray | None = None
+
+    def _kinematics(self, q) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
+        """T(q), M11(q) and the base placement, reusing T and M11 within ``reuse_tol``."""
+        cache = self._cache
+        if cache is not None and np.max(np.abs(q[7:] - cache[0])) <= self.reuse_tol:
+            return cache[1], cache[2], pin.XYZQUATToSE3(q[:7]) * self._base_in_root
+        state = self.robot.state(q)
+        T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
+        T.setflags(write=False)  # read-only: the allocator may keep its factorisation
+        self._cache = (np.array(q[7:]), T, M11)
+        return T, M11, state.se3("base")
+
+    def __call__(self, q, zeta, t, dt) -> ControlOutput:
+        t0 = time.perf_counter()
+        T, M11, base = self._kinematics(q)
+        t1 = time.perf_counter()
+        V_r = self.pose_loop.reference(base, self.target)
+        V_r_dot = np.zeros(6) if self._V_r_prev is None else (V_r - self._V_r_prev) / dt
+        self._V_r_prev = V_r
+        tau_c = self.dynamic.wrench(M11, zeta[:6], V_r, V_r_dot, dt)
+        t2 = time.perf_counter()
+        result = self.allocator.allocate(T, tau_c)
+        t3 = time.perf_counter()
+        timing = {"kinematics": t1 - t0, "collision": 0.0, "solve": t2 - t1,
+                  "allocation": t3 - t2}
+        return ControlOutput(result.u, joint_ref=self.joint_ref, V_r=V_r, tau_c=tau_c,
+                             allocation=result, timing=timing)

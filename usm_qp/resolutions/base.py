@@ -1,0 +1,119 @@
+"""What every resolution returns: zeta and per-level diagnostics (STYLE rule 6)."""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from usm_qp.errors import TaskError
+from usm_qp.stack import LevelRows, Stack
+
+
+@dataclass(frozen=True)
+class LevelReport:
+    """Diagnostics of one priority level after the solve.
+
+    ``residual``: norm of the level's equality error and inequality violation at the
+    returned zeta. ``active``: indices (in the level's stacked rows) of inequality rows
+    at or beyond a bound. ``rank``: degrees of freedom the level used (rank of its
+    equality / activated rows projected into the null space the levels above left).
+    ``slacked``: the level could not be met exactly (residual > tolerance), e.g. an
+    infeasible or conflicting level. ``status``: "ok", "slacked" or "solver_failed".
+    """
+
+    name: str
+    dim: int
+    residual: float
+    active: tuple[int, ...]
+    rank: int
+    time_s: float
+    slacked: bool
+    status: str = "ok"
+
+    @property
+    def infeasible(self) -> bool:
+        """Same as ``slacked``: the level as posed could not be met."""
+        return self.slacked
+
+
+class Solution:
+    """A resolution's output: reference system velocity zeta_r and per-level reports.
+
+    ``levels`` (one :class:`LevelReport` per level) is computed on first access, so a
+    control loop that only reads ``zeta`` does not pay for the diagnostics.
+    """
+
+    def __init__(self, zeta: np.ndarray, levels, resolution: str, time_s: float,
+                 info: dict | None = None):
+        self.zeta = zeta  # (nv,) = [v_b^b; w_b^b; qdot]
+        self._levels = levels  # list[LevelReport] or a callable returning it
+        self.resolution = resolution
+        self.time_s = time_s  # solve time [s], without building the rows or the reports
+        self.info = {} if info is None else info
+
+    @property
+    def levels(self) -> list[LevelReport]:
+        """Per-level diagnostics, highest priority first."""
+        if callable(self._levels):
+            self._levels = self._levels()
+        return self._levels
+
+    @property
+    def residuals(self) -> np.ndarray:
+        """Per-level residuals, highest priority first."""
+        return np.array([lv.residual for lv in self.levels])
+
+    def __repr__(self) -> str:
+        return f"Solution({self.resolution}, zeta={np.array2string(self.zeta, precision=4)})"
+
+
+def active_rows(level: LevelRows, zeta: np.ndarray, tol: float) -> tuple[int, ...]:
+    """Inequality rows of ``level`` at or beyond a bound at zeta (within ``tol``)."""
+    if not level.in_index.size:
+        return ()
+    Jz = level.J_in @ zeta
+    hit = (Jz >= level.u_in - tol) | (Jz <= level.l_in + tol)
+    return tuple(level.in_index[hit].tolist())
+
+
+class Resolution(ABC):
+    """Turns a stack into a reference zeta (thesis eq. 3.5 or a QP cascade)."""
+
+    name: str = "resolution"
+    tol: float = 1e-6  # a level with a larger residual is reported as slacked
+
+    def solve(self, stack: Stack, state=None, nv: int | None = None) -> Solution:
+        """Evaluate ``stack`` at ``state`` (None for raw-linear stacks) and solve it."""
+        if not isinstance(stack, Stack):
+            raise TaskError(f"solve() needs a Stack, got {type(stack).__name__}")
+        return self.solve_levels(stack.evaluate(state, nv))
+
+    def solve_levels(self, levels: list[LevelRows]) -> Solution:
+        """Solve already evaluated levels (``Stack.evaluate``'s output)."""
+        t0 = time.perf_counter()
+        zeta, reports, info = self._solve(levels)
+        return Solution(zeta, reports, self.name, time.perf_counter() - t0, info)
+
+    @abstractmethod
+    def _solve(self, levels: list[LevelRows]) -> tuple[np.ndarray, Callable, dict]:
+        """zeta, a callable returning one LevelReport per level, extra info."""
+
+    def _report(self, level: LevelRows, zeta, rank: int, time_s: float,
+                active=None, failed: bool = False) -> LevelReport:
+        if level.dim:
+            Jz = level.J @ zeta
+            viol = np.maximum(Jz - level.upper, 0.0) + np.maximum(level.lower - Jz, 0.0)
+            residual = float(np.sqrt(viol @ viol))
+        else:
+            residual = 0.0
+        scale = 1.0 + (float(np.abs(level.v_eq).max()) if level.v_eq.size else 0.0)
+        slacked = failed or residual > self.tol * scale
+        status = "solver_failed" if failed else ("slacked" if slacked else "ok")
+        if active is None:
+            active = active_rows(level, zeta, 1e3 * self.tol)
+        return LevelReport(level.name, level.dim, residual, tuple(active), rank, time_s,
+                           slacked, status)

@@ -1,0 +1,81 @@
+"""Small dense linear algebra shared by the resolutions (LAPACK through scipy).
+
+The matrices are tiny (m x 14), so numpy's per-call overhead dominates; these helpers
+call LAPACK's dgesdd / dposv directly and fall back to numpy if LAPACK reports an error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import lapack
+
+RANK_TOL = 1e-9  # singular values below RANK_TOL * max(1, sigma_max) count as zero
+
+
+def svd(A: np.ndarray, full: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """U, s, Vt of A (``full``: square U and Vt)."""
+    U, s, Vt, info = lapack.dgesdd(A, compute_uv=1, full_matrices=int(full))
+    if info != 0:
+        U, s, Vt = np.linalg.svd(A, full_matrices=full)
+    return U, s, Vt
+
+
+def svd_values(A: np.ndarray) -> np.ndarray:
+    """Singular values of A, descending."""
+    _, s, _, info = lapack.dgesdd(A, compute_uv=0)
+    return s if info == 0 else np.linalg.svd(A, compute_uv=False)
+
+
+def rank_of(s: np.ndarray) -> int:
+    """Numerical rank from singular values (descending)."""
+    if not s.size:
+        return 0
+    s0 = s[0]
+    return int((s > RANK_TOL * (s0 if s0 > 1.0 else 1.0)).sum())
+
+
+def damped_pinv_apply(J: np.ndarray, v: np.ndarray, damping: float) -> np.ndarray:
+    """J^dagger v with J^dagger = J^T (J J^T + lambda^2 I)^-1 (thesis eq. 3.3, 3.5).
+
+    ``damping = 0`` gives the exact (minimum-norm) pseudoinverse, singular values below
+    RANK_TOL * max(1, sigma_max) treated as zero.
+    """
+    m = J.shape[0]
+    if m == 0:
+        return np.zeros(J.shape[1])
+    if damping > 0.0:
+        M = J @ J.T
+        M.flat[:: m + 1] += damping**2
+        _, y, info = lapack.dposv(M, v)
+        if info != 0:
+            y = np.linalg.solve(M, v)
+        return J.T @ y
+    U, s, Vt = svd(J, full=False)
+    k = rank_of(s)
+    return Vt[:k].T @ ((U[:, :k].T @ v) / s[:k])
+
+
+def lstsq_and_null(A: np.ndarray, r: np.ndarray, damping: float):
+    """One SVD of A: the (damped) least-squares z, a basis of null(A), and rank(A).
+
+    z = argmin ||A z - r||^2 + damping^2 ||z||^2 (the minimum-norm solution when
+    damping = 0); the null-space basis uses the exact rank.
+    """
+    m, n = A.shape
+    if m == 0:
+        return np.zeros(n), np.eye(n), 0
+    U, s, Vt = svd(A, full=True)
+    k = rank_of(s)
+    Ur = U[:, :k].T @ r
+    coef = s[:k] / (s[:k] ** 2 + damping**2) if damping > 0.0 else 1.0 / s[:k]
+    return Vt[:k].T @ (coef * Ur), Vt[k:].T, k
+
+
+def null_space(A: np.ndarray) -> tuple[np.ndarray, int]:
+    """Orthonormal basis of null(A) (columns) and rank(A), by SVD."""
+    m, r = A.shape
+    if m == 0:
+        return np.eye(r), 0
+    _, s, Vt = svd(A, full=True)
+    k = rank_of(s)
+    return Vt[k:].T, k

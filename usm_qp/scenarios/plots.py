@@ -1,0 +1,57 @@
+"""PNG plots of a run: trajectory, base velocities vs references, thrust with saturation lines."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless; must precede pyplot
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from usm_qp.simulation.runner import RunLog  # noqa: E402
+
+_VEL = ("u [m/s]", "v [m/s]", "w [m/s]", "p [rad/s]", "q [rad/s]", "r [rad/s]")
+
+
+def write_plots(log: RunLog, out: Path) -> list[Path]:
+    """Write trajectory.png, velocities.png and thrust.png into ``out``; return their paths."""
+    out = Path(out)
+    paths = []
+    fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(10, 4))
+    ax_xy.plot(log.q[:, 0], log.q[:, 1])
+    ax_xy.set(xlabel="x [m]", ylabel="y [m]", title="base trajectory (top view)")
+    ax_xy.axis("equal")
+    ax_z.plot(log.t, log.q[:, 2])
+    ax_z.set(xlabel="t [s]", ylabel="z [m]", title="base height (z up)")
+    paths.append(_save(fig, out / "trajectory.png"))
+
+    fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
+    for i, ax in enumerate(axes.T.flat):
+        ax.plot(log.t, log.zeta[:, i], label="V")
+        if np.isfinite(log.V_r[:, i]).any():
+            ax.plot(log.t, log.V_r[:, i], "--", label="V_r")
+        ax.set_ylabel(_VEL[i])
+    axes[0, 0].legend()
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("base velocity (body frame) and reference")
+    paths.append(_save(fig, out / "velocities.png"))
+
+    fig, ax = plt.subplots(figsize=(10, 4))
+    for j in range(log.thrust.shape[1]):
+        ax.plot(log.t, log.thrust[:, j], label=f"thruster {j + 1}")
+    for limit in (log.u_max.max(), -log.u_max.max()):
+        ax.axhline(limit, color="k", linestyle=":", linewidth=1)
+    ax.set(xlabel="t [s]", ylabel="thrust [N]", title="thrust per thruster (dotted: saturation)")
+    ax.legend(ncol=4, fontsize="small")
+    paths.append(_save(fig, out / "thrust.png"))
+    return paths
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -1,0 +1,125 @@
+"""Build the simulator and controller a :class:`~usm_qp.scenarios.config.Scenario` names,
+run it, and write its outputs (metrics.json, timeseries.npz, PNG plots) atomically."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from usm_qp.control.allocation import ThrustAllocator
+from usm_qp.control.controllers import OpenLoopThrust, StationKeeping
+from usm_qp.control.dynamic import DynamicController, PoseLoop
+from usm_qp.errors import ConfigError
+from usm_qp.kinematics import Robot
+from usm_qp.kinematics.robot import UPRIGHT_QUAT_XYZW
+from usm_qp.scenarios.config import Scenario
+from usm_qp.scenarios.metrics import compute_metrics
+from usm_qp.simulation import HydroParams, Simulator, constant_current, table_current
+from usm_qp.simulation.runner import RunLog, run
+
+
+@dataclass
+class ScenarioResult:
+    """A finished run: its scenario, time series and metrics."""
+
+    scenario: Scenario
+    log: RunLog
+    metrics: dict
+
+
+def _attitude(rpy_deg) -> np.ndarray:
+    """Quaternion (x y z w) of a body rotated by roll-pitch-yaw [deg] from upright."""
+    upright = pin.Quaternion(UPRIGHT_QUAT_XYZW).toRotationMatrix()
+    R = upright @ pin.rpy.rpyToMatrix(*np.radians(rpy_deg))
+    return pin.Quaternion(R).coeffs().copy()
+
+
+def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
+    """Pinocchio configuration of the scenario's initial state."""
+    init = scenario.initial
+    q = robot.neutral()
+    q[:3] = init.position
+    q[3:7] = _attitude(init.rpy_deg)
+    if init.joints_deg:
+        if len(init.joints_deg) != robot.n_joints:
+            raise ConfigError(f"{Path(scenario.source).name}: [initial] joints_deg: expected "
+                              f"{robot.n_joints} numbers, got {len(init.joints_deg)}")
+        q[7:] = np.radians(init.joints_deg)
+    return q
+
+
+def build_simulator(robot: Robot, scenario: Scenario) -> Simulator:
+    """The simulator with the scenario's rates, hydrodynamics and current."""
+    sim = scenario.simulation
+    cur = scenario.current
+    current = (table_current([r[0] for r in cur.table], [r[1:] for r in cur.table])
+               if cur.table else constant_current(cur.velocity))
+    hydro = HydroParams(**vars(scenario.hydrodynamics))
+    substeps = max(1, int(round(sim.physics_hz / sim.hydro_hz)))
+    return Simulator(robot, hydro, physics_dt=1.0 / sim.physics_hz, hydro_substeps=substeps,
+                     thruster_tau=sim.thruster_tau_s, current=current)
+
+
+def build_controller(robot: Robot, scenario: Scenario, q0: np.ndarray):
+    """The controller of ``[control]``: zero thrust, open-loop thrust or station keeping."""
+    ctl, where = scenario.control, Path(scenario.source).name
+    if ctl.mode == "none":
+        return OpenLoopThrust(np.zeros(robot.n_thrusters), q0[7:])
+    if ctl.mode == "open_loop":
+        if len(ctl.thrust) != robot.n_thrusters:
+            raise ConfigError(f"{where}: [control] thrust: expected {robot.n_thrusters} "
+                              f"numbers, got {len(ctl.thrust)}")
+        return OpenLoopThrust(ctl.thrust, q0[7:])
+    a = scenario.allocation
+    allocator = ThrustAllocator(a.method, solver=a.solver, damping=a.damping,
+                                weights=a.weights, rate_limit=a.rate_limit or None)
+    pose = ctl.pose
+    target = pin.SE3(pin.Quaternion(_attitude(pose.target_rpy_deg or
+                                              scenario.initial.rpy_deg)).toRotationMatrix(),
+                     np.array(pose.target_position or q0[:3], dtype=float))
+    return StationKeeping(
+        robot, target, PoseLoop(pose.gain, pose.v_max, pose.w_max),
+        DynamicController(ctl.dynamic.kp, ctl.dynamic.ki, ctl.dynamic.integral_limit),
+        allocator, q0[7:], reuse_tol=ctl.reuse_tol_rad,
+    )
+
+
+def run_scenario(scenario: Scenario, robot: Robot | None = None) -> ScenarioResult:
+    """Run a scenario to the end (raises SimulationDiverged on a NaN state)."""
+    robot = robot or Robot.from_mjcf(scenario.robot_path)
+    q0 = initial_configuration(robot, scenario)
+    sim = build_simulator(robot, scenario)
+    controller = build_controller(robot, scenario, q0)
+    sim.reset(q0)
+    log = run(sim, controller, scenario.duration_s, 1.0 / scenario.simulation.control_hz)
+    target = getattr(controller, "target", None)
+    return ScenarioResult(scenario, log, compute_metrics(scenario, log, q0, target))
+
+
+def write_outputs(result: ScenarioResult, out: Path) -> None:
+    """Write metrics.json, timeseries.npz and the plots into ``out`` atomically.
+
+    Everything goes to a temporary folder next to ``out`` first, which then replaces
+    ``out`` in one rename, so a failure never leaves a half-written folder.
+    """
+    from usm_qp.scenarios.plots import write_plots
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        (tmp / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+        np.savez_compressed(tmp / "timeseries.npz", **result.log.arrays())
+        write_plots(result.log, tmp)
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

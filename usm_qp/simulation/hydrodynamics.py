@@ -1,0 +1,149 @@
+"""Per-module hydrodynamics for the MuJoCo USM (SPEC section 3), vectorised over modules.
+
+MuJoCo (option density 0) supplies rigid-body dynamics only; this module adds, per module
+i, in one pass of numpy over all modules:
+
+* **restoring forces**: buoyancy rho V_i g up at the centre of buoyancy, ``cb_offset`` above
+  the centre of gravity (body -z when upright), V_i = m_i / rho (neutral);
+* **strip-theory (Morison) drag** on the velocity relative to the water: axial skin
+  friction -1/2 rho C_f S_w |u| u (S_w = 2 pi r l), cross-flow drag -1/2 rho C_d (2 r)
+  |v_perp| v_perp per unit length integrated with Gauss points along the module (which
+  also yields pitch/yaw damping), nose drag -1/2 rho C_n pi r^2 |u| u on the leading end
+  module, and roll damping (skin friction plus a linear term);
+* the **added-mass** pieces that MuJoCo cannot hold in its isotropic body mass (see
+  :mod:`usm_qp.simulation.simulator`): the weight of the extra mass put into the bodies is
+  cancelled, and the surge over-count is removed with the previous acceleration.
+
+Every coefficient and its source is in ``docs/hydrodynamics.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from usm_qp.control.added_mass import RHO_WATER
+from usm_qp.errors import ConfigError
+
+GAUSS_X = np.array([-1.0, 1.0]) / np.sqrt(3.0)  # 2-point Gauss-Legendre on [-1, 1], weights 1
+
+
+@dataclass(frozen=True)
+class HydroParams:
+    """Hydrodynamic coefficients (docs/hydrodynamics.md gives the sources)."""
+
+    rho: float = RHO_WATER  # [kg/m^3] sea water
+    gravity: float = 9.81  # [m/s^2]
+    cb_offset: float = 0.02  # [m] centre of buoyancy above the centre of gravity
+    skin_friction: float = 0.006  # C_f on the wetted area 2 pi r l [-]
+    cross_flow: float = 1.1  # C_d of a circular cylinder in cross flow, per 2 r of length [-]
+    nose_drag: float = 0.3  # C_n on the frontal area pi r^2 of the leading end [-]
+    roll_damping: float = 0.1  # linear roll damping per metre of module [N m s / rad / m]
+
+    def __post_init__(self):
+        for name, value in vars(self).items():
+            if not np.isfinite(value) or value < 0.0:
+                raise ConfigError(f"hydrodynamics: {name} must be finite and >= 0, not {value}")
+
+
+def cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Row-wise cross product of (n, 3) arrays (faster than np.cross on small arrays)."""
+    out = np.empty_like(a) if out is None else out
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    np.subtract(a1 * b2, a2 * b1, out=out[:, 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[:, 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[:, 2])
+    return out
+
+
+class HydroModel:
+    """Hydrodynamic wrenches on n modules from MuJoCo body states (world frame, at each CM).
+
+    ``lengths``, ``radii``, ``masses`` are per module (in the caller's body order);
+    ``front``/``tail`` are positions in that order of the modules whose free ends meet the
+    flow when surging forward/backward; ``extra_mass`` (kg, per module) is the mass added to
+    the MuJoCo bodies for the added mass, whose weight is cancelled here, and
+    ``surge_correction`` (kg) is subtracted along each module's axis with the last
+    acceleration (both from :mod:`usm_qp.simulation.simulator`).
+    """
+
+    def __init__(self, params: HydroParams, lengths, radii, masses, front: int, tail: int,
+                 extra_mass=None, surge_correction=None):
+        p = params
+        self.params = params
+        n = len(lengths)
+        lengths, radii, masses = (np.asarray(x, dtype=float) for x in (lengths, radii, masses))
+        extra = np.zeros(n) if extra_mass is None else np.asarray(extra_mass, dtype=float)
+        self.surge_correction = (np.zeros(n) if surge_correction is None
+                                 else np.asarray(surge_correction, dtype=float))
+        half = 0.5 * p.rho
+        self.k_axial = half * p.skin_friction * 2.0 * np.pi * radii * lengths  # [N s^2/m^2]
+        self.k_nose = half * p.nose_drag * np.pi * radii**2
+        self.front, self.tail = front, tail
+        # cross flow at Gauss points x_k = x_hat_k l / 2 with weights l / 2
+        self.x_gauss = np.outer(lengths / 2.0, GAUSS_X)  # (n, 2) [m]
+        self.a_gauss = self.x_gauss[:, 1]
+        self.k_cross = half * p.cross_flow * 2.0 * radii * lengths / 2.0  # per Gauss point
+        self.k_roll_lin = p.roll_damping * lengths
+        # negated coefficients (drag opposes motion), shaped for the vectorised pass
+        self.nk_axial = -self.k_axial
+        self.nk_cross = -self.k_cross[:, None]
+        self.nk_roll_lin = -self.k_roll_lin
+        self.k_roll_quad = half * p.skin_friction * 2.0 * np.pi * radii * lengths * radii**3
+        # world-frame vertical force: buoyancy of the displaced volume, and the cancelled
+        # weight of the added mass put into the MuJoCo body
+        self.buoyancy = p.rho * (masses / p.rho) * p.gravity  # [N]
+        self.lift = self.buoyancy + extra * p.gravity
+        self.h_buoyancy = p.cb_offset * self.buoyancy  # CB at (0, 0, -h): body z is down
+        self._in = np.empty((n, 3, 2))  # work buffers: [v, w] in, [f, m] out
+        self._out = np.empty((n, 3, 2))
+
+    def wrench(self, ximat, v_cm, w, current, acc=None):
+        """World-frame (force, torque) at each module CM, arrays of shape (n, 3) each.
+
+        ``ximat`` (n, 9) are MuJoCo's CM-frame orientations of the module bodies, ``v_cm``
+        and ``w`` (n, 3) their CM and angular velocities in world axes, ``current`` the
+        water velocity (3,) [m/s], ``acc`` the CM accelerations (n, 3) of the last step for
+        the surge correction (or None).
+        """
+        R = ximat.reshape(-1, 3, 3)  # world from module
+        vin, out = self._in, self._out
+        np.subtract(v_cm, current, out=vin[:, :, 0])  # CM velocity through the water
+        vin[:, :, 1] = w
+        local = R.transpose(0, 2, 1) @ vin  # (n, 3, 2): [v, w] in module axes
+        f = self._drag(local, out)
+        if acc is not None:
+            f[:, 0] += self.surge_correction * np.einsum("ij,ij->i", acc, R[:, :, 0])
+        world = R @ out
+        force, torque = world[:, :, 0], world[:, :, 1]
+        force[:, 2] += self.lift
+        # buoyancy at the CB, r_cb = R (0, 0, -h): torque += r_cb x (0, 0, B)
+        torque[:, 0] -= self.h_buoyancy * R[:, 1, 2]
+        torque[:, 1] += self.h_buoyancy * R[:, 0, 2]
+        return force, torque
+
+    def _drag(self, local: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Drag and damping in module axes into ``out`` (n, 3, 2) = [f, m]; returns f."""
+        u = local[:, 0, 0]
+        f, m = out[:, :, 0], out[:, :, 1]
+        # axial skin friction and nose drag on the leading end
+        f[:, 0] = self.nk_axial * np.abs(u) * u
+        if u[self.front] > 0.0:
+            f[self.front, 0] -= self.k_nose[self.front] * u[self.front] ** 2
+        if u[self.tail] < 0.0:
+            f[self.tail, 0] += self.k_nose[self.tail] * u[self.tail] ** 2
+        # cross flow at the Gauss points x = -/+ a: v_perp(x) = (v + r x, w - q x)
+        a = self.a_gauss
+        vy = local[:, 1, 0:1] + local[:, 2, 1:2] * self.x_gauss
+        vz = local[:, 2, 0:1] - local[:, 1, 1:2] * self.x_gauss
+        ks = self.nk_cross * np.hypot(vy, vz)
+        fy, fz = ks * vy, ks * vz
+        f[:, 1] = fy[:, 0] + fy[:, 1]
+        f[:, 2] = fz[:, 0] + fz[:, 1]
+        m[:, 1] = a * (fz[:, 0] - fz[:, 1])  # -sum x fz
+        m[:, 2] = a * (fy[:, 1] - fy[:, 0])  # sum x fy
+        p_rate = local[:, 0, 1]
+        m[:, 0] = (self.nk_roll_lin - self.k_roll_quad * np.abs(p_rate)) * p_rate
+        return f
