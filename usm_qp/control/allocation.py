@@ -13,6 +13,15 @@ Two methods (SPEC section 7):
   QP; (b) else, when tau_c is in T's range, a small QP over the null space of T finds the
   least-effort exact solution within the bounds; (c) else (or if (b) is infeasible) the
   two stages are solved as QPs over u, stage 1 with a 1e-9 regulariser.
+
+Near-singular T(q). Exactness has a price where T is almost rank-deficient: a straight
+USM has no roll authority, and a few degrees of joint deflection give the roll direction a
+singular value of ~1e-3, so an exact allocation meets a 0.1 N m roll demand with ~100 N
+of opposing thrusts (and chatters in the loop). The thesis' damping lambda exists for
+this (eq. 3.13). The QP's counterpart is ``min_singular_value`` (sigma_min, [N/N] for
+force directions, [m] for moment ones): demand components along left singular
+directions of T whose singular value is below it are dropped before the QP (and show in
+the reported wrench error). The default 0 keeps the allocation exact.
 """
 
 from __future__ import annotations
@@ -68,7 +77,7 @@ class ThrustAllocator:
 
     def __init__(self, method: str = "pinv", u_max: float = 40.0, solver: str = "daqp",
                  damping: float = 0.05, weights=None,
-                 rate_limit: float | None = None):
+                 rate_limit: float | None = None, min_singular_value: float = 0.0):
         if method not in METHODS:
             raise ConfigError(f"allocation method must be one of {', '.join(METHODS)}, "
                               f"not {method!r}")
@@ -79,6 +88,10 @@ class ThrustAllocator:
         w = np.ones(6) if weights is None else np.asarray(weights, dtype=float)
         if w.shape != (6,) or not np.all(w > 0.0):
             raise ConfigError("allocation: weights must be 6 positive numbers")
+        if not (np.isfinite(min_singular_value) and min_singular_value >= 0.0):
+            raise ConfigError(f"allocation: min_singular_value must be >= 0, "
+                              f"not {min_singular_value}")
+        self.min_singular_value = float(min_singular_value)
         self.method = method
         self.u_max = float(u_max)
         self.solver = check_solver(solver) if method == "qp" else solver
@@ -176,6 +189,15 @@ class ThrustAllocator:
             return u1, True
         return u2, True
 
+    def _authority(self, T: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """tau without its components along directions of T weaker than min_singular_value."""
+        if self.min_singular_value == 0.0:
+            return tau
+        U, s, _ = np.linalg.svd(T, full_matrices=True)
+        s = np.concatenate((s, np.zeros(U.shape[1] - len(s))))
+        weak = U[:, s < self.min_singular_value]
+        return tau - weak @ (weak.T @ tau)
+
     def allocate(self, T: np.ndarray, tau: np.ndarray) -> AllocationResult:
         """Thruster forces for the commanded base wrench tau (6,) on T(q) (6 x m)."""
         start = time.perf_counter()
@@ -188,7 +210,7 @@ class ThrustAllocator:
         if self.method == "pinv":
             u, used_qp = np.clip(self.pinv(T, tau), lb, ub), False
         else:
-            u, used_qp = self._qp(T, tau, lb, ub)
+            u, used_qp = self._qp(T, self._authority(T, tau), lb, ub)
         elapsed = time.perf_counter() - start
         self.u_prev = u
         saturated = bool(np.abs(u).max() >= self.u_max - 1e-6)

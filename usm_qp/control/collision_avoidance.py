@@ -72,7 +72,7 @@ class CollisionAvoidanceController:
 
     def __init__(self, robot: Robot, world, goal, resolution: Resolution,
                  dynamic: DynamicController, allocator: ThrustAllocator,
-                 params: AvoidanceParams | None = None):
+                 params: AvoidanceParams | None = None, stop_at_goal: bool = False):
         self.robot = robot
         self.world = world
         self.goal = np.asarray(goal, dtype=float)
@@ -85,6 +85,8 @@ class CollisionAvoidanceController:
         self.inertia = BaseInertia(robot)
         self.joint_ref = np.zeros(robot.n_joints)
         self.reached_at: float | None = None
+        self.stop_at_goal = stop_at_goal
+        self.done = False  # read by the closed loop: the goal has been reached
         p = self.params
         self.directional = directional_task(robot, "end_effector", self.goal,
                                             gain=p.directional_gain)
@@ -125,6 +127,7 @@ class CollisionAvoidanceController:
         if self.reached_at is None and np.linalg.norm(
                 state.position("end_effector") - self.goal) < self.params.goal_tolerance:
             self.reached_at = t
+            self.done = self.stop_at_goal
         V_r = solution.zeta[:6]
         self.joint_ref = np.clip(self.joint_ref + solution.zeta[6:] * dt,
                                  self.robot.joint_lower, self.robot.joint_upper)

@@ -62,7 +62,7 @@ class PathFollowing:
 
     def __init__(self, robot: Robot, guidance: LineOfSightGuidance, dynamic: DynamicController,
                  allocator: ThrustAllocator, resolution: Resolution | None = None,
-                 configuration: ConfigurationParams | None = None):
+                 configuration: ConfigurationParams | None = None, stop_at_end: bool = False):
         if configuration is not None and resolution is None:
             raise ConfigError("the configuration controller needs a resolution (srmtp or hqp)")
         self.robot = robot
@@ -74,6 +74,8 @@ class PathFollowing:
         self.inertia = BaseInertia(robot)
         self.joint_ref = np.zeros(robot.n_joints)
         self.last_guidance = None
+        self.stop_at_end = stop_at_end
+        self.done = False  # read by the closed loop: the last waypoint has been passed
         if configuration is not None:
             straight = robot.state(robot.neutral())
             p_b = straight.position("base")
@@ -106,6 +108,7 @@ class PathFollowing:
         t1 = time.perf_counter()
         g = self.guidance.update(state.position("base"), state.rotation("base"))
         self.last_guidance = g
+        self.done = self.stop_at_end and g.finished
         if self.configuration is not None:
             self._configuration_step(state, g.v_los, dt)
         tau_c = self.dynamic.wrench(M11, zeta[:6], g.V_ref, np.zeros(6), dt)

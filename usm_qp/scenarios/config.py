@@ -9,6 +9,7 @@ this hand-written check with a pydantic schema over the same tree.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import typing
 from dataclasses import dataclass, field
@@ -18,7 +19,10 @@ from usm_qp.control.allocation import check_solver
 from usm_qp.errors import ConfigError, SolverNotFound
 from usm_qp.paths import DEFAULT_ROBOT, PROJECT_ROOT
 
-CONTROL_MODES = ("none", "open_loop", "station_keeping")
+CONTROL_MODES = ("none", "open_loop", "station_keeping", "path_following",
+                 "collision_avoidance")
+PATHS = ("", "waypoint_course", "spiral")
+AVOIDANCE_FORMS = ("", "tasks", "damper")
 ALLOCATIONS = ("pinv", "qp")
 RESOLUTIONS = ("srmtp", "hqp")
 Vec3 = tuple[float, float, float]
@@ -84,6 +88,66 @@ class DynamicGains:
 
 
 @dataclass(frozen=True)
+class Guidance:
+    """WLOS path following (thesis eq. 4.1-4.6): the path and the guidance parameters.
+
+    The path is ``waypoints`` (rows [x, y, z] [m]), or a generated one: ``path =
+    "waypoint_course"`` (section 5.3.2) or ``"spiral"`` (section 5.3.3, from
+    ``spiral_start`` [x, y] into a dock at the origin facing +x, z from ``spiral_z``).
+    """
+
+    path: str = ""
+    waypoints: tuple[tuple[float, ...], ...] = ()  # [m]
+    spiral_start: tuple[float, ...] = ()  # [x, y] [m]
+    spiral_z: tuple[float, ...] = ()  # [z_start, z_end] [m]; empty: planar at the start depth
+    spiral_waypoints: float = 30.0
+    course_depth: float = -10.0  # [m], waypoint_course only
+    lookahead: float = 3.0  # Delta [m]
+    surge_speed: float = 0.5  # u_r [m/s]
+    switch_distance: float = 1.0  # along-track acceptance before a waypoint [m]
+    attitude_gain: float = 1.0  # [1/s]
+    stop_at_end: bool = True  # end the run once the last waypoint is passed
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """Configuration controller (thesis eq. 4.7-4.15); off: the body is held straight."""
+
+    enabled: bool = False
+    curve_factor: float = 0.3  # c_f
+    gain: float = 0.5  # K_IK [1/s]
+    posture_gain: float = 0.1  # [1/s]
+    front_length: float = 0.0  # L_f [m]; 0: straight base-to-end-effector distance
+    rear_length: float = 0.0  # L_r [m]; 0: straight base-to-rear distance
+
+
+@dataclass(frozen=True)
+class Avoidance:
+    """Collision avoidance towards a goal (thesis 4.2; velocity dampers beyond it).
+
+    ``form``: "tasks" (thesis CA tasks, eq. 4.19-4.20), "damper" (HQP inequalities) or
+    empty (tasks for srmtp, damper for hqp).
+    """
+
+    scene: str = ""  # MJCF with the obstacles, including the robot, relative to the project
+    goal: tuple[float, ...] = ()  # end-effector goal [m]
+    form: str = ""
+    points: tuple[str, ...] = ("cap_e", "cap_b", "cap_r")
+    radius: float = 1.0  # R_o [m]
+    ca_gain: float = 1.0  # K_CA [1/s]
+    directional_gain: float = 1.0  # K_dir [1/s]
+    cruise_speed: float = 0.5  # cap on the directional rate [m/s]
+    whole_body: bool = False  # damper form: every module and CAP
+    influence: float = 2.0  # d_i [m]
+    safety: float = 0.0  # d_s [m]; 0: R_o
+    damper_gain: float = 0.5  # xi [m/s]
+    orientation_gain: float = 0.5  # [1/s]
+    posture_gain: float = 0.2  # [1/s]
+    goal_tolerance: float = 0.3  # [m]
+    stop_at_goal: bool = True
+
+
+@dataclass(frozen=True)
 class Control:
     """What drives the thrusters: nothing, constant thrust, or station keeping."""
 
@@ -103,6 +167,7 @@ class Allocation:
     damping: float = 0.05
     weights: Vec6 = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     rate_limit: float = 0.0  # [N per control tick]; 0: none
+    min_singular_value: float = 0.0  # QP: drop demand along weaker directions of T; 0: exact
 
 
 @dataclass(frozen=True)
@@ -113,19 +178,30 @@ class Scenario:
     duration_s: float
     description: str = ""
     robot: str = ""  # MJCF path, relative to the project root; empty: the default robot
-    resolution: str = "srmtp"  # for task-stack scenarios (later issues)
+    resolution: str = "srmtp"  # srmtp or hqp, for task-stack scenarios
+    resolution_solver: str = "daqp"  # QP back-end of the HQP
+    resolution_damping: float = 0.05  # damping lambda of either resolution (0: exact)
     initial: Initial = field(default_factory=Initial)
     simulation: Simulation = field(default_factory=Simulation)
     hydrodynamics: Hydrodynamics = field(default_factory=Hydrodynamics)
     current: Current = field(default_factory=Current)
     control: Control = field(default_factory=Control)
     allocation: Allocation = field(default_factory=Allocation)
+    guidance: Guidance = field(default_factory=Guidance)
+    configuration: Configuration = field(default_factory=Configuration)
+    avoidance: Avoidance = field(default_factory=Avoidance)
     source: str = ""  # the file it came from (set by the loader)
 
     @property
     def robot_path(self) -> Path:
         """Absolute path of the robot MJCF."""
         return DEFAULT_ROBOT if not self.robot else (PROJECT_ROOT / self.robot).resolve()
+
+    @property
+    def scene_path(self) -> Path | None:
+        """Absolute path of the obstacle scene MJCF (it includes the robot), if any."""
+        scene = self.avoidance.scene
+        return (PROJECT_ROOT / scene).resolve() if scene else None
 
 
 def _fail(where: str, key: str, message: str) -> ConfigError:
@@ -135,9 +211,16 @@ def _fail(where: str, key: str, message: str) -> ConfigError:
 def _convert(value, hint, where: str, key: str):
     """Check one value against a type hint (float, str, tuples of them)."""
     origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise _fail(where, key, f"expected true or false, got {type(value).__name__} "
+                                    f"{value!r}")
+        return value
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise _fail(where, key, f"expected a number, got {type(value).__name__} {value!r}")
+        if not math.isfinite(value):
+            raise _fail(where, key, f"must be a finite number, got {value!r}")
         return float(value)
     if hint is str:
         if not isinstance(value, str):
@@ -204,10 +287,17 @@ def _check(s: Scenario, where: str) -> None:
          f"must be one of {', '.join(RESOLUTIONS)}, not {s.resolution!r}")
     need(s.control.reuse_tol_rad >= 0.0, "[control] reuse_tol_rad", "must be >= 0")
     need(s.allocation.rate_limit >= 0.0, "[allocation] rate_limit", "must be >= 0")
-    try:
-        check_solver(s.allocation.solver)
-    except SolverNotFound as e:
-        raise _fail(where, "[allocation] solver", str(e)) from e
+    need(s.allocation.min_singular_value >= 0.0, "[allocation] min_singular_value",
+         "must be >= 0")
+    for key, solver in (("[allocation] solver", s.allocation.solver),
+                        ("resolution_solver", s.resolution_solver)):
+        try:
+            check_solver(solver)
+        except SolverNotFound as e:
+            raise _fail(where, key, str(e)) from e
+    need(s.resolution_damping >= 0.0, "resolution_damping", "must be >= 0")
+    _check_guidance(s, need)
+    _check_avoidance(s, need)
     need(not s.robot or s.robot_path.is_file(), "robot", f"file not found: {s.robot_path}")
     if s.control.pose.target_position:
         need(len(s.control.pose.target_position) == 3, "[control.pose] target_position",
@@ -215,6 +305,42 @@ def _check(s: Scenario, where: str) -> None:
     if s.control.pose.target_rpy_deg:
         need(len(s.control.pose.target_rpy_deg) == 3, "[control.pose] target_rpy_deg",
              "expected 3 numbers")
+
+
+def _check_guidance(s: Scenario, need) -> None:
+    g, c = s.guidance, s.configuration
+    need(g.path in PATHS, "[guidance] path", f"must be one of {PATHS}, not {g.path!r}")
+    for name in ("lookahead", "surge_speed", "attitude_gain"):
+        need(getattr(g, name) > 0.0, f"[guidance] {name}", "must be > 0")
+    need(g.switch_distance >= 0.0, "[guidance] switch_distance", "must be >= 0")
+    need(all(len(w) == 3 for w in g.waypoints), "[guidance] waypoints", "rows must be [x, y, z]")
+    if s.control.mode == "path_following":
+        need(bool(g.waypoints) != bool(g.path), "[guidance]",
+             "give either waypoints or a generated path, not both or neither")
+    if g.path == "spiral":
+        need(len(g.spiral_start) == 2, "[guidance] spiral_start", "expected [x, y]")
+        need(len(g.spiral_z) in (0, 2), "[guidance] spiral_z", "expected [z_start, z_end]")
+        need(g.spiral_waypoints >= 3, "[guidance] spiral_waypoints", "must be >= 3")
+    need(0.0 <= c.curve_factor <= 1.0, "[configuration] curve_factor", "must be in [0, 1]")
+    for name in ("gain", "posture_gain", "front_length", "rear_length"):
+        need(getattr(c, name) >= 0.0, f"[configuration] {name}", "must be >= 0")
+
+
+def _check_avoidance(s: Scenario, need) -> None:
+    a = s.avoidance
+    need(a.form in AVOIDANCE_FORMS, "[avoidance] form",
+         f"must be one of tasks, damper (or empty), not {a.form!r}")
+    for name in ("radius", "cruise_speed", "influence", "goal_tolerance", "damper_gain"):
+        need(getattr(a, name) > 0.0, f"[avoidance] {name}", "must be > 0")
+    for name in ("ca_gain", "directional_gain", "safety", "orientation_gain", "posture_gain"):
+        need(getattr(a, name) >= 0.0, f"[avoidance] {name}", "must be >= 0")
+    need((a.safety or a.radius) < a.influence, "[avoidance] influence",
+         "must exceed the safety distance (safety, or radius when safety = 0)")
+    if s.control.mode == "collision_avoidance":
+        need(bool(a.scene), "[avoidance] scene", "missing: the obstacle scene MJCF")
+        need(len(a.goal) == 3, "[avoidance] goal", "expected [x, y, z]")
+    if a.scene:
+        need(s.scene_path.is_file(), "[avoidance] scene", f"file not found: {s.scene_path}")
 
 
 def load_scenario(path: str | Path, **overrides) -> Scenario:

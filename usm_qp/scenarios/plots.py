@@ -15,10 +15,17 @@ from usm_qp.simulation.runner import RunLog  # noqa: E402
 _VEL = ("u [m/s]", "v [m/s]", "w [m/s]", "p [rad/s]", "q [rad/s]", "r [rad/s]")
 
 
-def write_plots(log: RunLog, out: Path) -> list[Path]:
-    """Write trajectory.png, velocities.png and thrust.png into ``out``; return their paths."""
+def write_plots(log: RunLog, out: Path, series: dict | None = None,
+                context: dict | None = None) -> list[Path]:
+    """Write trajectory.png, velocities.png and thrust.png into ``out`` (and, for guided
+    runs, the path or obstacle views, path_deviation.png or distances.png)."""
     out = Path(out)
+    series, context = series or {}, context or {}
     paths = []
+    if "waypoints" in context or "obstacles" in context:
+        from usm_qp.scenarios.guided_plots import write_guided_plots
+
+        paths += write_guided_plots(log, out, series, context)
     fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(10, 4))
     ax_xy.plot(log.q[:, 0], log.q[:, 1])
     ax_xy.set(xlabel="x [m]", ylabel="y [m]", title="base trajectory (top view)")

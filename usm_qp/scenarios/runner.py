@@ -6,19 +6,26 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from usm_qp.control.allocation import ThrustAllocator
 from usm_qp.control.controllers import OpenLoopThrust, StationKeeping
-from usm_qp.control.dynamic import DynamicController, PoseLoop
+from usm_qp.control.dynamic import PoseLoop
 from usm_qp.errors import ConfigError
 from usm_qp.kinematics import Robot
 from usm_qp.kinematics.robot import UPRIGHT_QUAT_XYZW
 from usm_qp.scenarios.config import Scenario
+from usm_qp.scenarios.guided import (
+    build_allocator,
+    build_collision_avoidance,
+    build_dynamic,
+    build_path_following,
+    build_world,
+)
+from usm_qp.scenarios.guided_metrics import guided_metrics, guided_series
 from usm_qp.scenarios.metrics import compute_metrics
 from usm_qp.simulation import HydroParams, Simulator, constant_current, table_current
 from usm_qp.simulation.runner import RunLog, run
@@ -31,6 +38,8 @@ class ScenarioResult:
     scenario: Scenario
     log: RunLog
     metrics: dict
+    series: dict = field(default_factory=dict)  # extra per-tick series (deviation, distances)
+    context: dict = field(default_factory=dict)  # what the plots draw: path, obstacles, R_o
 
 
 def _attitude(rpy_deg) -> np.ndarray:
@@ -63,7 +72,8 @@ def build_simulator(robot: Robot, scenario: Scenario) -> Simulator:
     hydro = HydroParams(**vars(scenario.hydrodynamics))
     substeps = max(1, int(round(sim.physics_hz / sim.hydro_hz)))
     return Simulator(robot, hydro, physics_dt=1.0 / sim.physics_hz, hydro_substeps=substeps,
-                     thruster_tau=sim.thruster_tau_s, current=current)
+                     thruster_tau=sim.thruster_tau_s, current=current,
+                     model_path=scenario.scene_path)
 
 
 def build_controller(robot: Robot, scenario: Scenario, q0: np.ndarray):
@@ -71,21 +81,23 @@ def build_controller(robot: Robot, scenario: Scenario, q0: np.ndarray):
     ctl, where = scenario.control, Path(scenario.source).name
     if ctl.mode == "none":
         return OpenLoopThrust(np.zeros(robot.n_thrusters), q0[7:])
+    if ctl.mode == "path_following":
+        return build_path_following(robot, scenario, q0)
+    if ctl.mode == "collision_avoidance":
+        return build_collision_avoidance(robot, scenario, build_world(scenario))
     if ctl.mode == "open_loop":
         if len(ctl.thrust) != robot.n_thrusters:
             raise ConfigError(f"{where}: [control] thrust: expected {robot.n_thrusters} "
                               f"numbers, got {len(ctl.thrust)}")
         return OpenLoopThrust(ctl.thrust, q0[7:])
-    a = scenario.allocation
-    allocator = ThrustAllocator(a.method, solver=a.solver, damping=a.damping,
-                                weights=a.weights, rate_limit=a.rate_limit or None)
+    allocator = build_allocator(scenario)
     pose = ctl.pose
     target = pin.SE3(pin.Quaternion(_attitude(pose.target_rpy_deg or
                                               scenario.initial.rpy_deg)).toRotationMatrix(),
                      np.array(pose.target_position or q0[:3], dtype=float))
     return StationKeeping(
         robot, target, PoseLoop(pose.gain, pose.v_max, pose.w_max),
-        DynamicController(ctl.dynamic.kp, ctl.dynamic.ki, ctl.dynamic.integral_limit),
+        build_dynamic(scenario),
         allocator, q0[7:], reuse_tol=ctl.reuse_tol_rad,
     )
 
@@ -94,12 +106,28 @@ def run_scenario(scenario: Scenario, robot: Robot | None = None) -> ScenarioResu
     """Run a scenario to the end (raises SimulationDiverged on a NaN state)."""
     robot = robot or Robot.from_mjcf(scenario.robot_path)
     q0 = initial_configuration(robot, scenario)
+    controller = build_controller(robot, scenario, q0)  # all config checks before the run
     sim = build_simulator(robot, scenario)
-    controller = build_controller(robot, scenario, q0)
     sim.reset(q0)
     log = run(sim, controller, scenario.duration_s, 1.0 / scenario.simulation.control_hz)
-    target = getattr(controller, "target", None)
-    return ScenarioResult(scenario, log, compute_metrics(scenario, log, q0, target))
+    metrics = compute_metrics(scenario, log, q0, getattr(controller, "target", None))
+    series = guided_series(robot, scenario, log, controller)
+    metrics.update(guided_metrics(scenario, log, controller, series))
+    return ScenarioResult(scenario, log, metrics, series, _plot_context(scenario, controller))
+
+
+def _plot_context(scenario: Scenario, controller) -> dict:
+    """Path waypoints, obstacle geoms and R_o for the plots of a guided run."""
+    context = {"mode": scenario.control.mode}
+    guidance = getattr(controller, "guidance", None)
+    if guidance is not None:
+        context["waypoints"] = guidance.path.waypoints
+    world = getattr(controller, "world", None)
+    if world is not None:
+        context["obstacles"] = [g for o in world.obstacles for g in o.geoms]
+        context["radius"] = controller.params.radius
+        context["goal"] = controller.goal
+    return context
 
 
 def write_outputs(result: ScenarioResult, out: Path) -> None:
@@ -115,8 +143,8 @@ def write_outputs(result: ScenarioResult, out: Path) -> None:
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         (tmp / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
-        np.savez_compressed(tmp / "timeseries.npz", **result.log.arrays())
-        write_plots(result.log, tmp)
+        np.savez_compressed(tmp / "timeseries.npz", **result.log.arrays(), **result.series)
+        write_plots(result.log, tmp, result.series, result.context)
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)

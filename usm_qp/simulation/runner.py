@@ -39,6 +39,7 @@ class RunLog:
     wrench_error: np.ndarray  # (k,) ||T u - tau_c|| (NaN without allocation)
     saturated: np.ndarray  # (k,) bool
     timing: np.ndarray  # (k, 4) seconds per part, TIMING_PARTS order
+    contacts: np.ndarray  # (k,) MuJoCo contacts at the end of the tick (robot-obstacle)
     wall_s: float  # wall time of the whole loop [s]
     u_max: np.ndarray  # (m,) thrust limits [N]
 
@@ -65,13 +66,18 @@ def _check_command(out, t: float) -> None:
 
 
 def run(sim: Simulator, controller, duration: float, control_dt: float) -> RunLog:
-    """Run the closed loop for ``duration`` [s] with control period ``control_dt`` [s]."""
+    """Run the closed loop for ``duration`` [s] with control period ``control_dt`` [s].
+
+    The run ends early once the controller sets a true ``done`` attribute (its goal or
+    the end of its path reached); the log then holds the ticks up to that one.
+    """
     n = int(round(duration / control_dt))
     m, nq, nv = sim.n_thrusters, sim.robot.nq, sim.robot.nv
     log = {k: np.full((n, w), np.nan) for k, w in (("q", nq), ("zeta", nv), ("V_r", 6),
                                                    ("tau_c", 6), ("thrust_cmd", m),
                                                    ("thrust", m), ("timing", 4))}
     t_log, err, sat = np.zeros(n), np.full(n, np.nan), np.zeros(n, dtype=bool)
+    contacts = np.zeros(n, dtype=int)
     lower, upper = sim.robot.joint_lower, sim.robot.joint_upper
     joint_ref = sim.q[7:]
     start = time.perf_counter()
@@ -89,6 +95,7 @@ def run(sim: Simulator, controller, duration: float, control_dt: float) -> RunLo
         if why is not None:
             raise DivergenceError(f"diverged at t = {sim.time:.3f} s (tick {k} of {n}): {why}")
         t_log[k] = t
+        contacts[k] = sim.data.ncon
         log["q"][k], log["zeta"][k] = q, zeta
         log["V_r"][k], log["tau_c"][k] = out.V_r, out.tau_c
         log["thrust_cmd"][k], log["thrust"][k] = out.thrust, sim.thrust
@@ -98,6 +105,10 @@ def run(sim: Simulator, controller, duration: float, control_dt: float) -> RunLo
             sat[k] = (np.abs(sim.thrust) >= sim.u_max - 1e-6).any()
         else:
             err[k], sat[k] = alloc.error, alloc.saturated
+        if getattr(controller, "done", False):  # e.g. the goal or the path's end reached
+            n = k + 1
+            break
     wall = time.perf_counter() - start
-    return RunLog(t=t_log, wrench_error=err, saturated=sat, wall_s=wall, u_max=sim.u_max.copy(),
-                  **log)
+    log = {key: value[:n] for key, value in log.items()}
+    return RunLog(t=t_log[:n], wrench_error=err[:n], saturated=sat[:n], contacts=contacts[:n],
+                  wall_s=wall, u_max=sim.u_max.copy(), **log)

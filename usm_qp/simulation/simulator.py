@@ -60,7 +60,9 @@ def table_current(times, velocities) -> Current:
 class Simulator:
     """MuJoCo physics of a USM plus :class:`HydroModel`, stepped in control periods.
 
-    ``physics_dt`` [s] is MuJoCo's step; hydrodynamic forces are recomputed every
+    ``model_path`` is the MJCF MuJoCo loads: a scene that includes the robot (obstacles
+    make contacts) or, by default, the robot's own file. ``physics_dt`` [s] is MuJoCo's
+    step; hydrodynamic forces are recomputed every
     ``hydro_substeps`` physics steps and held in between; ``thruster_tau`` [s] is the
     first-order lag of the thrusters (0: none). Thrust commands are clipped to the
     actuators' ctrlrange.
@@ -68,13 +70,18 @@ class Simulator:
 
     def __init__(self, robot: Robot, hydro: HydroParams | None = None, physics_dt: float = 0.002,
                  hydro_substeps: int = 1, thruster_tau: float = 0.0,
-                 current: Current | None = None):
+                 current: Current | None = None, model_path=None):
         if physics_dt <= 0.0 or hydro_substeps < 1 or thruster_tau < 0.0:
             raise ConfigError("simulator: need physics_dt > 0, hydro_substeps >= 1, "
                               "thruster_tau >= 0")
         self.robot = robot
         self.hydro_params = hydro or HydroParams()
-        self.model = mujoco.MjModel.from_xml_path(str(robot.path))
+        # a scene MJCF (obstacles that <include> the robot) or the robot alone
+        self.model_path = robot.path if model_path is None else model_path
+        try:
+            self.model = mujoco.MjModel.from_xml_path(str(self.model_path))
+        except ValueError as e:
+            raise ModelError(f"{self.model_path}: MuJoCo cannot load it ({e})") from e
         check_joint_order(self.model, robot.joint_names)
         self.model.opt.timestep = physics_dt
         self.data = mujoco.MjData(self.model)
