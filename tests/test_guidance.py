@@ -139,3 +139,13 @@ def test_waypoint_course_has_reversal_and_long_straights():
     assert path.segment_lengths[k + 1] <= 10.0
     assert path.segment_lengths.max() >= 40.0
     assert np.ptp(path.waypoints[:, 2]) > 0  # 3D
+
+
+@pytest.mark.parametrize("turns", [0, 1, 2])
+def test_docking_spiral_whole_turns_keep_the_start(turns):
+    from usm_qp.guidance.library import docking_spiral
+
+    w = docking_spiral((20.0, -20.0), extra_turns=turns)
+    np.testing.assert_allclose(w[0, :2], [20.0, -20.0], atol=1e-12)
+    with pytest.raises(ConfigError, match="whole number"):
+        docking_spiral((20.0, -20.0), extra_turns=0.5)

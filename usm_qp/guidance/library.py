@@ -35,19 +35,22 @@ def waypoint_course(depth: float = -10.0) -> np.ndarray:
     ])
 
 
-def docking_spiral(start_xy: tuple[float, float], *, extra_turns: float = 0.0,
+def docking_spiral(start_xy: tuple[float, float], *, extra_turns: int = 0,
                    clockwise: bool | None = None, n_waypoints: int = 30,
                    z_start: float = 0.0, z_end: float | None = None) -> np.ndarray:
     """Waypoints of a spiral from ``start_xy`` into a dock at the origin facing +x.
 
     ``clockwise`` picks the direction of travel around the dock (default: the shorter
-    way to the +x axis); ``extra_turns`` adds full turns; z runs linearly from
+    way to the +x axis); ``extra_turns`` adds whole turns (a fraction would move the start
+    off ``start_xy``); z runs linearly from
     ``z_start`` to ``z_end`` (default: planar at ``z_start``), which gives the 3D spiral.
     """
     x0, y0 = map(float, start_xy)
     r0 = float(np.hypot(x0, y0))
     if r0 <= 0 or not np.isfinite(r0):
         raise ConfigError(f"spiral start {start_xy} must differ from the dock at the origin")
+    if extra_turns != int(extra_turns) or extra_turns < 0:
+        raise ConfigError(f"extra_turns must be a whole number >= 0, got {extra_turns}")
     if n_waypoints < 3:
         raise ConfigError(f"a spiral needs at least 3 waypoints, got {n_waypoints}")
     angle = float(np.arctan2(y0, x0))  # in (-pi, pi]

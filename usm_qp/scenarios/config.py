@@ -101,6 +101,7 @@ class Guidance:
     spiral_start: tuple[float, ...] = ()  # [x, y] [m]
     spiral_z: tuple[float, ...] = ()  # [z_start, z_end] [m]; empty: planar at the start depth
     spiral_waypoints: float = 30.0
+    spiral_turns: float = 0.0  # whole turns added to the spiral
     course_depth: float = -10.0  # [m], waypoint_course only
     lookahead: float = 3.0  # Delta [m]
     surge_speed: float = 0.5  # u_r [m/s]
@@ -321,6 +322,8 @@ def _check_guidance(s: Scenario, need) -> None:
         need(len(g.spiral_start) == 2, "[guidance] spiral_start", "expected [x, y]")
         need(len(g.spiral_z) in (0, 2), "[guidance] spiral_z", "expected [z_start, z_end]")
         need(g.spiral_waypoints >= 3, "[guidance] spiral_waypoints", "must be >= 3")
+        need(g.spiral_turns >= 0 and g.spiral_turns == int(g.spiral_turns),
+             "[guidance] spiral_turns", "must be a whole number >= 0")
     need(0.0 <= c.curve_factor <= 1.0, "[configuration] curve_factor", "must be in [0, 1]")
     for name in ("gain", "posture_gain", "front_length", "rear_length"):
         need(getattr(c, name) >= 0.0, f"[configuration] {name}", "must be >= 0")

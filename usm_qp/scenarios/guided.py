@@ -45,7 +45,7 @@ def build_path(scenario: Scenario, q0: np.ndarray) -> WaypointPath:
     elif g.path == "spiral":
         z = g.spiral_z or (float(q0[2]), float(q0[2]))
         points = docking_spiral(tuple(g.spiral_start), n_waypoints=int(g.spiral_waypoints),
-                                z_start=z[0], z_end=z[1])
+                                extra_turns=int(g.spiral_turns), z_start=z[0], z_end=z[1])
     else:
         points = np.array(g.waypoints, dtype=float)
     try:
