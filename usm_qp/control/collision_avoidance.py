@@ -6,7 +6,9 @@
   the front one); here the rear CAP's task is wrapped in :class:`JointsOnly` likewise.
 * ``form = "damper"`` (beyond the thesis, for the HQP): velocity-damper inequalities
   d_dot >= -xi (d - d_s) / (d_i - d_s) for the CAPs, or for every module and CAP with
-  ``whole_body``, with the joint limits, at the top level; tau_D below.
+  ``whole_body``, with the joint limits and base velocity limits (the HQP would otherwise
+  swerve at whatever sideways speed the dampers allow, far beyond the thrusters), at the
+  top level; tau_D below.
 
 Both stacks end with two regularising levels: the base orientation towards the goal
 (zero roll, so the robot stays upright and faces where it goes) and the joint posture.
@@ -33,7 +35,13 @@ from usm_qp.guidance import desired_rotation
 from usm_qp.kinematics import Robot
 from usm_qp.resolutions import Resolution
 from usm_qp.stack import Stack
-from usm_qp.tasks import FrameOrientation, JointLimits, JointPosture, JointsOnly
+from usm_qp.tasks import (
+    BaseVelocityLimits,
+    FrameOrientation,
+    JointLimits,
+    JointPosture,
+    JointsOnly,
+)
 from usm_qp.tasks.collision_avoidance import CollisionAvoidance, VelocityDamper, directional_task
 
 REAR_POINTS = ("cap_r",)  # CAPs behind the base: the thesis' joints-only rear problem
@@ -56,6 +64,8 @@ class AvoidanceParams:
     orientation_gain: float = 0.5  # [1/s]
     posture_gain: float = 0.2  # [1/s]
     goal_tolerance: float = 0.3  # [m]
+    base_speed_limit: tuple[float, float, float] = (0.6, 0.3, 0.3)  # damper form [m/s]
+    base_rate_limit: float = 0.3  # damper form, each axis [rad/s]
 
     def __post_init__(self) -> None:
         if self.form not in ("tasks", "damper"):
@@ -101,7 +111,8 @@ class CollisionAvoidanceController:
             geometries = None if p.whole_body else p.points
             damper = VelocityDamper(self.world, geometries, influence=p.influence,
                                     safety=p.safety, gain=p.damper_gain)
-            return [damper, JointLimits(self.robot, gain=1.0)]
+            limits = BaseVelocityLimits(self.robot, p.base_speed_limit, p.base_rate_limit)
+            return [damper, JointLimits(self.robot, gain=1.0), limits]
         self.ca_tasks = [CollisionAvoidance(self.world, point, p.radius, p.ca_gain, self.goal)
                          for point in p.points]
         return [JointsOnly(t) if t.geometry in REAR_POINTS else t for t in self.ca_tasks]

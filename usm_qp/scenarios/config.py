@@ -139,9 +139,9 @@ class Avoidance:
     directional_gain: float = 1.0  # K_dir [1/s]
     cruise_speed: float = 0.5  # cap on the directional rate [m/s]
     whole_body: bool = False  # damper form: every module and CAP
-    influence: float = 2.0  # d_i [m]
+    influence: float = 0.0  # d_i [m]; 0: R_o + 1 m
     safety: float = 0.0  # d_s [m]; 0: R_o
-    damper_gain: float = 0.5  # xi [m/s]
+    damper_gain: float = 0.0  # xi [m/s]; 0: K_CA (d_i - d_s), i.e. d_dot >= -K_CA (d - d_s)
     orientation_gain: float = 0.5  # [1/s]
     posture_gain: float = 0.2  # [1/s]
     goal_tolerance: float = 0.3  # [m]
@@ -333,11 +333,12 @@ def _check_avoidance(s: Scenario, need) -> None:
     a = s.avoidance
     need(a.form in AVOIDANCE_FORMS, "[avoidance] form",
          f"must be one of tasks, damper (or empty), not {a.form!r}")
-    for name in ("radius", "cruise_speed", "influence", "goal_tolerance", "damper_gain"):
+    for name in ("radius", "cruise_speed", "goal_tolerance"):
         need(getattr(a, name) > 0.0, f"[avoidance] {name}", "must be > 0")
-    for name in ("ca_gain", "directional_gain", "safety", "orientation_gain", "posture_gain"):
+    for name in ("ca_gain", "directional_gain", "safety", "orientation_gain", "posture_gain",
+                 "influence", "damper_gain"):
         need(getattr(a, name) >= 0.0, f"[avoidance] {name}", "must be >= 0")
-    need((a.safety or a.radius) < a.influence, "[avoidance] influence",
+    need((a.safety or a.radius) < (a.influence or a.radius + 1.0), "[avoidance] influence",
          "must exceed the safety distance (safety, or radius when safety = 0)")
     if s.control.mode == "collision_avoidance":
         need(bool(a.scene), "[avoidance] scene", "missing: the obstacle scene MJCF")

@@ -90,12 +90,16 @@ def avoidance_params(scenario: Scenario) -> AvoidanceParams:
     """AvoidanceParams from ``[avoidance]`` (form by resolution when not given)."""
     a = scenario.avoidance
     form = a.form or ("damper" if scenario.resolution == "hqp" else "tasks")
+    safety = a.safety or a.radius
+    influence = a.influence or a.radius + 1.0
+    # xi = K_CA (d_i - d_s) makes the damper d_dot >= -K_CA (d - d_s): the CA gain's rate
+    xi = a.damper_gain or max(a.ca_gain, 1e-3) * (influence - safety)
     return AvoidanceParams(
         form=form, points=tuple(a.points), radius=a.radius, ca_gain=a.ca_gain,
         directional_gain=a.directional_gain, cruise_speed=a.cruise_speed,
-        whole_body=a.whole_body, influence=a.influence, safety=a.safety or a.radius,
-        damper_gain=a.damper_gain, orientation_gain=a.orientation_gain,
-        posture_gain=a.posture_gain, goal_tolerance=a.goal_tolerance)
+        whole_body=a.whole_body, influence=influence, safety=safety, damper_gain=xi,
+        orientation_gain=a.orientation_gain, posture_gain=a.posture_gain,
+        goal_tolerance=a.goal_tolerance)
 
 
 def obstacle_containing(world: World, point: np.ndarray, margin: float = 0.0) -> str | None:
