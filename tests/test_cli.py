@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 from pathlib import Path
 
 import pytest
@@ -54,7 +56,9 @@ def test_unknown_key(tmp_path, capsys):
 def test_wrong_type(tmp_path, capsys):
     path = _scenario(tmp_path, DRIFT.replace("duration_s = 60.0", 'duration_s = "long"'))
     err = _bad(capsys, tmp_path, [str(path)])
-    assert "case.toml: duration_s: expected a number" in err
+    assert re.search(r"case\.toml:\d+: duration_s: input should be a valid number", err)
+    line = int(err.split("case.toml:")[1].split(":")[0])
+    assert 'duration_s = "long"' in path.read_text().splitlines()[line - 1]
 
 
 def test_wrong_length(tmp_path, capsys):
@@ -76,7 +80,7 @@ def test_missing_robot_file(tmp_path, capsys):
 
 def test_unknown_solver(tmp_path, capsys):
     err = _bad(capsys, tmp_path, [str(TASKS_DIR / "station_keeping.toml"), "--solver", "nosuch"])
-    assert "[allocation] solver" in err and "nosuch" in err and "daqp" in err
+    assert "--solver" in err and "nosuch" in err and "daqp" in err
 
 
 def test_malformed_toml(tmp_path, capsys):
@@ -101,3 +105,56 @@ def test_bad_choice_is_one_line(tmp_path, capsys, flag):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "invalid choice" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_out_of_range_value_names_key_and_line(tmp_path, capsys):
+    path = _scenario(tmp_path, DRIFT.replace("physics_hz = 500.0", "physics_hz = 50.0"))
+    err = _bad(capsys, tmp_path, [str(path)])
+    assert re.search(r"case\.toml:\d+: \[simulation\] physics_hz: input should be greater "
+                     r"than or equal to 500", err)
+
+
+def test_nan_value_is_refused(tmp_path, capsys):
+    path = _scenario(tmp_path, DRIFT.replace("rpy_deg = [30.0, 0.0, 0.0]",
+                                             "rpy_deg = [nan, 0.0, 0.0]"))
+    assert "finite number" in _bad(capsys, tmp_path, [str(path)])
+
+
+def test_unknown_scenario(tmp_path, capsys):
+    err = _bad(capsys, tmp_path, ["tasks/no_such_scenario.toml"])
+    assert "no_such_scenario.toml: scenario file not found" in err
+
+
+def test_set_override_is_validated_like_the_file(tmp_path, capsys):
+    err = _bad(capsys, tmp_path, [str(TASKS_DIR / "drift.toml"), "--set",
+                                  "simulation.control_hz=-1"])
+    assert "--set simulation.control_hz: input should be greater than 0" in err
+    err = _bad(capsys, tmp_path, [str(TASKS_DIR / "drift.toml"), "--set", "control.spin=1"])
+    assert "--set control.spin: unknown key" in err
+
+
+def test_set_override_changes_the_run(tmp_path):
+    out = tmp_path / "out"
+    assert main(["run", str(TASKS_DIR / "drift.toml"), "--out", str(out),
+                 "--set", "duration_s=0.5"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["duration_s"] == 0.5
+
+
+def test_unwritable_output_folder(tmp_path, capsys):
+    # /proc refuses new files even to root, who ignores permission bits elsewhere
+    locked = Path("/proc/usm-qp-out") if os.geteuid() == 0 else tmp_path / "locked" / "out"
+    if os.geteuid() != 0:
+        locked.parent.mkdir(mode=0o500)
+    code = main(["run", str(TASKS_DIR / "drift.toml"), "--out", str(locked)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "not writable" in err
+    assert not locked.exists()
+
+
+def test_output_path_that_is_a_file(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code = main(["run", str(TASKS_DIR / "drift.toml"), "--out", str(blocker)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "not a folder" in err
+    assert blocker.read_text() == "x"  # nothing lost

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
 from pathlib import Path
 
-from usm_qp.errors import UsmQpError
+from usm_qp.errors import ConfigError, UsmQpError
 from usm_qp.paths import DEFAULT_ROBOT
 
 
@@ -32,14 +34,37 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_writable(out: Path) -> None:
+    """Refuse an output folder that cannot be created or written, before any work.
+
+    Probes with a real temporary file in the nearest existing ancestor (root ignores
+    permission bits, so os.access alone would say yes to a read-only mount).
+    """
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out}: exists and is not a folder")
+    parent = out.resolve()
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f"{out}: {parent} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".usm-qp-probe.", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise ConfigError(f"{out}: output folder is not writable ({e.strerror})") from None
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from usm_qp.scenarios import load_scenario, run_scenario, write_outputs
 
-    scenario = load_scenario(args.scenario, allocation_method=args.allocation,
-                             allocation_solver=args.solver, resolution=args.resolution)
+    scenario = load_scenario(args.scenario, sets=args.set, allocation_method=args.allocation,
+                             allocation_solver=args.solver, resolution_solver=args.solver,
+                             resolution=args.resolution)
     out = Path(args.out or f"results/{scenario.name}")
+    check_writable(out)
     result = run_scenario(scenario)
-    write_outputs(result, out)
+    write_outputs(result, out, video=args.video)
     m = result.metrics
     extra = {k: v for k, v in m.items() if k.endswith(("_m", "_deg", "_mps"))}
     print(f"{scenario.name}: {m['duration_s']:.1f} s simulated, realtime factor "
@@ -63,7 +88,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default results/<scenario name>)")
     run.add_argument("--allocation", choices=("pinv", "qp"), help="thrust allocation method")
     run.add_argument("--solver", help="QP back-end name (qpsolvers)")
-    run.add_argument("--resolution", choices=("srmtp", "hqp"),
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a scenario value, e.g. --set control.dynamic.kp=[2,2,2,1,1,1]")
+    run.add_argument("--video", action="store_true",
+                     help="also render video.mp4 with MuJoCo's offscreen renderer (MUJOCO_GL=egl)")
+    run.add_argument("--resolution", choices=("srmtp", "hqp", "weighted"),
                      help="task-stack resolution (for task-stack scenarios)")
     run.set_defaults(func=_cmd_run)
     return parser

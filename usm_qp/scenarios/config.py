@@ -1,19 +1,24 @@
-"""Scenario files (``tasks/*.toml``): a small dataclass tree, strictly validated.
+"""Scenario files (``tasks/*.toml``): a frozen dataclass tree validated by pydantic.
 
-Every table maps onto one frozen dataclass; unknown keys, wrong types, wrong lengths and
-missing files raise :class:`~usm_qp.errors.ConfigError` naming the file and the key
-(``drift.toml: [control] thrust: expected 7 numbers, got 3``). A later issue replaces
-this hand-written check with a pydantic schema over the same tree.
+Every table maps onto one dataclass whose fields carry a default, a description with the
+unit, and bounds; pydantic validates strictly (no unknown keys, no coercion of a string
+or a bool into a number, no NaN/inf). Every error is a :class:`~usm_qp.errors.ConfigError`
+naming the file, the line and the key (``drift.toml:12: [control] thrust: expected 7
+numbers, got 3``). ``--set section.key=value`` overrides apply before validation, so
+they are checked exactly like the file. :func:`schema_markdown` renders the reference
+(docs/scenario_reference.md).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
+import json
 import tomllib
 import typing
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
+
+from pydantic import ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic.dataclasses import dataclass
 
 from usm_qp.control.allocation import check_solver
 from usm_qp.errors import ConfigError, SolverNotFound
@@ -24,164 +29,170 @@ CONTROL_MODES = ("none", "open_loop", "station_keeping", "path_following",
 PATHS = ("", "waypoint_course", "spiral")
 AVOIDANCE_FORMS = ("", "tasks", "damper")
 ALLOCATIONS = ("pinv", "qp")
-RESOLUTIONS = ("srmtp", "hqp")
+RESOLUTIONS = ("srmtp", "hqp", "weighted")
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
 
 
-@dataclass(frozen=True)
+_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def F(default, description: str, **constraints):  # noqa: N802 - reads like pydantic's Field
+    """A schema field: default, description with its unit, optional bounds (gt, ge, le)."""
+    return Field(default=default, description=description, **constraints)
+
+
+@dataclass(frozen=True, config=_STRICT)
 class Initial:
     """Initial base pose (world, z up) relative to upright, and joint angles."""
 
-    position: Vec3 = (0.0, 0.0, -5.0)  # [m]
-    rpy_deg: Vec3 = (0.0, 0.0, 0.0)  # roll, pitch, yaw of the body relative to upright [deg]
-    joints_deg: tuple[float, ...] = ()  # one per joint, or empty for straight [deg]
+    position: Vec3 = F((0.0, 0.0, -5.0), "base position [m]")
+    rpy_deg: Vec3 = F((0.0, 0.0, 0.0), "roll, pitch, yaw of the body relative to upright [deg]")
+    joints_deg: tuple[float, ...] = F((), "joint angles, one per joint; empty: straight [deg]")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Simulation:
     """Rates and actuator dynamics."""
 
-    physics_hz: float = 500.0  # MuJoCo step rate
-    control_hz: float = 100.0  # controller rate
-    hydro_hz: float = 500.0  # rate at which the hydrodynamic forces are recomputed
-    thruster_tau_s: float = 0.0  # first-order thruster lag [s] (0: none)
+    physics_hz: float = F(500.0, "MuJoCo step rate [Hz]", ge=500.0)
+    control_hz: float = F(100.0, "controller rate [Hz], at most physics_hz", gt=0.0)
+    hydro_hz: float = F(500.0, "rate of the hydrodynamic forces [Hz], at most physics_hz",
+                        gt=0.0)
+    thruster_tau_s: float = F(0.0, "first-order thruster lag [s]; 0: none", ge=0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Hydrodynamics:
     """Overrides of :class:`usm_qp.simulation.HydroParams` (docs/hydrodynamics.md)."""
 
-    cb_offset: float = 0.02
-    skin_friction: float = 0.006
-    cross_flow: float = 1.1
-    nose_drag: float = 0.3
-    roll_damping: float = 0.1
+    cb_offset: float = F(0.02, "centre of buoyancy above the centre of gravity [m]", ge=0.0)
+    skin_friction: float = F(0.006, "axial skin-friction coefficient C_f [-]", ge=0.0)
+    cross_flow: float = F(1.1, "cross-flow drag coefficient C_d [-]", ge=0.0)
+    nose_drag: float = F(0.3, "nose drag coefficient C_n of the leading end [-]", ge=0.0)
+    roll_damping: float = F(0.1, "linear roll damping per metre [N m s/rad/m]", ge=0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Current:
-    """Uniform ocean current [m/s], world frame; ``table`` rows [t, vx, vy, vz] make it vary."""
+    """Uniform ocean current, world frame; ``table`` rows [t, vx, vy, vz] make it vary."""
 
-    velocity: Vec3 = (0.0, 0.0, 0.0)
-    table: tuple[tuple[float, ...], ...] = ()
+    velocity: Vec3 = F((0.0, 0.0, 0.0), "water velocity [m/s]")
+    table: tuple[tuple[float, ...], ...] = F((), "rows [t [s], vx, vy, vz [m/s]]")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class PoseGains:
     """Station-keeping pose loop (V_r = gain log6(T_b^-1 T_d)) and its target."""
 
-    gain: Vec6 = (0.5, 0.5, 0.5, 0.5, 0.5, 0.5)  # [1/s]
-    v_max: float = 0.5  # [m/s]
-    w_max: float = 0.5  # [rad/s]
-    target_position: tuple[float, ...] = ()  # [m]; empty: the initial position
-    target_rpy_deg: tuple[float, ...] = ()  # [deg]; empty: the initial attitude
+    gain: Vec6 = F((0.5,) * 6, "pose loop gains [1/s]")
+    v_max: float = F(0.5, "linear velocity limit [m/s]", gt=0.0)
+    w_max: float = F(0.5, "angular velocity limit [rad/s]", gt=0.0)
+    target_position: tuple[float, ...] = F((), "target position [m]; empty: the initial one")
+    target_rpy_deg: tuple[float, ...] = F((), "target attitude [deg]; empty: the initial one")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class DynamicGains:
     """Dynamic controller, thesis eq. 3.6-3.7 (stabilising sign)."""
 
-    kp: Vec6 = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)  # [1/s]
-    ki: Vec6 = (0.25, 0.25, 0.25, 0.25, 0.25, 0.25)  # [1/s^2]
-    integral_limit: float = 1.0  # [m, rad]
+    kp: Vec6 = F((1.0,) * 6, "K_p per [surge, sway, heave, roll, pitch, yaw] [1/s]")
+    ki: Vec6 = F((0.25,) * 6, "K_I per axis [1/s^2]")
+    integral_limit: float = F(1.0, "bound of each integrated velocity error [m, rad]", gt=0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Guidance:
     """WLOS path following (thesis eq. 4.1-4.6): the path and the guidance parameters.
 
-    The path is ``waypoints`` (rows [x, y, z] [m]), or a generated one: ``path =
-    "waypoint_course"`` (section 5.3.2) or ``"spiral"`` (section 5.3.3, from
-    ``spiral_start`` [x, y] into a dock at the origin facing +x, z from ``spiral_z``).
+    The path is ``waypoints``, or a generated one: ``path = "waypoint_course"`` (section
+    5.3.2) or ``"spiral"`` (section 5.3.3: from ``spiral_start`` into a dock at the origin
+    facing +x, z from ``spiral_z``).
     """
 
-    path: str = ""
-    waypoints: tuple[tuple[float, ...], ...] = ()  # [m]
-    spiral_start: tuple[float, ...] = ()  # [x, y] [m]
-    spiral_z: tuple[float, ...] = ()  # [z_start, z_end] [m]; empty: planar at the start depth
-    spiral_waypoints: float = 30.0
-    spiral_turns: float = 0.0  # whole turns added to the spiral
-    course_depth: float = -10.0  # [m], waypoint_course only
-    lookahead: float = 3.0  # Delta [m]
-    surge_speed: float = 0.5  # u_r [m/s]
-    switch_distance: float = 1.0  # along-track acceptance before a waypoint [m]
-    attitude_gain: float = 1.0  # [1/s]
-    stop_at_end: bool = True  # end the run once the last waypoint is passed
+    path: str = F("", "generated path: waypoint_course or spiral; empty: use waypoints")
+    waypoints: tuple[tuple[float, ...], ...] = F((), "rows [x, y, z] [m]")
+    spiral_start: tuple[float, ...] = F((), "spiral start [x, y] [m]")
+    spiral_z: tuple[float, ...] = F((), "[z_start, z_end] [m]; empty: planar at the start")
+    spiral_waypoints: float = F(30.0, "waypoints sampled on the spiral [-]", ge=3.0)
+    spiral_turns: float = F(0.0, "whole turns added to the spiral [-]", ge=0.0)
+    course_depth: float = F(-10.0, "depth of waypoint_course [m]")
+    lookahead: float = F(3.0, "look-ahead distance Delta [m]", gt=0.0)
+    surge_speed: float = F(0.5, "constant surge reference u_r [m/s]", gt=0.0)
+    switch_distance: float = F(1.0, "along-track acceptance before a waypoint [m]", ge=0.0)
+    attitude_gain: float = F(1.0, "gain on the attitude error log3(R~) [1/s]", gt=0.0)
+    stop_at_end: bool = F(True, "end the run once the last waypoint is passed")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Configuration:
     """Configuration controller (thesis eq. 4.7-4.15); off: the body is held straight."""
 
-    enabled: bool = False
-    curve_factor: float = 0.3  # c_f
-    gain: float = 0.5  # K_IK [1/s]
-    posture_gain: float = 0.1  # [1/s]
-    front_length: float = 0.0  # L_f [m]; 0: straight base-to-end-effector distance
-    rear_length: float = 0.0  # L_r [m]; 0: straight base-to-rear distance
+    enabled: bool = F(False, "bend the body towards the path")
+    curve_factor: float = F(0.3, "curve factor c_f [-] (thesis: <= 0.5)", ge=0.0, le=1.0)
+    gain: float = F(0.5, "K_IK of the front and rear position tasks [1/s]", ge=0.0)
+    posture_gain: float = F(0.1, "gain of the lower posture level [1/s]", ge=0.0)
+    front_length: float = F(0.0, "L_f [m]; 0: straight base-to-end-effector distance", ge=0.0)
+    rear_length: float = F(0.0, "L_r [m]; 0: straight base-to-rear distance", ge=0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Avoidance:
-    """Collision avoidance towards a goal (thesis 4.2; velocity dampers beyond it).
+    """Collision avoidance towards a goal (thesis 4.2; velocity dampers beyond it)."""
 
-    ``form``: "tasks" (thesis CA tasks, eq. 4.19-4.20), "damper" (HQP inequalities) or
-    empty (tasks for srmtp, damper for hqp).
-    """
-
-    scene: str = ""  # MJCF with the obstacles, including the robot, relative to the project
-    goal: tuple[float, ...] = ()  # end-effector goal [m]
-    form: str = ""
-    points: tuple[str, ...] = ("cap_e", "cap_b", "cap_r")
-    radius: float = 1.0  # R_o [m]
-    ca_gain: float = 1.0  # K_CA [1/s]
-    directional_gain: float = 1.0  # K_dir [1/s]
-    cruise_speed: float = 0.5  # cap on the directional rate [m/s]
-    whole_body: bool = False  # damper form: every module and CAP
-    influence: float = 0.0  # d_i [m]; 0: R_o + 1 m
-    safety: float = 0.0  # d_s [m]; 0: R_o
-    damper_gain: float = 0.0  # xi [m/s]; 0: K_CA (d_i - d_s), i.e. d_dot >= -K_CA (d - d_s)
-    orientation_gain: float = 0.5  # [1/s]
-    posture_gain: float = 0.2  # [1/s]
-    goal_tolerance: float = 0.3  # [m]
-    stop_at_goal: bool = True
+    scene: str = F("", "obstacle scene MJCF (it includes the robot), relative to the project")
+    goal: tuple[float, ...] = F((), "end-effector goal [x, y, z] [m]")
+    form: str = F("", "tasks (thesis CA tasks) or damper (HQP); empty: by resolution")
+    points: tuple[str, ...] = F(("cap_e", "cap_b", "cap_r"), "protected CAPs (or modules)")
+    radius: float = F(1.0, "R_o, desired minimum obstacle distance [m]", gt=0.0)
+    ca_gain: float = F(1.0, "K_CA [1/s]", ge=0.0)
+    directional_gain: float = F(1.0, "K_dir of the directional task [1/s]", ge=0.0)
+    cruise_speed: float = F(0.5, "cap on the directional task's rate [m/s]", gt=0.0)
+    whole_body: bool = F(False, "damper form: protect every module and CAP")
+    influence: float = F(0.0, "damper influence distance d_i [m]; 0: R_o + 1 m", ge=0.0)
+    safety: float = F(0.0, "damper safety distance d_s [m]; 0: R_o", ge=0.0)
+    damper_gain: float = F(0.0, "damper xi [m/s]; 0: K_CA (d_i - d_s)", ge=0.0)
+    orientation_gain: float = F(0.5, "gain of the heading level [1/s]", ge=0.0)
+    posture_gain: float = F(0.2, "gain of the posture level [1/s]", ge=0.0)
+    goal_tolerance: float = F(0.3, "end-effector distance that counts as arrived [m]", gt=0.0)
+    stop_at_goal: bool = F(True, "end the run when the goal is reached")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Control:
-    """What drives the thrusters: nothing, constant thrust, or station keeping."""
+    """What drives the thrusters."""
 
-    mode: str = "none"
-    thrust: tuple[float, ...] = ()  # open loop, one per thruster [N]
-    reuse_tol_rad: float = 0.0  # reuse T(q), M11(q) while joints move less than this [rad]
+    mode: str = F("none", f"one of {', '.join(CONTROL_MODES)}")
+    thrust: tuple[float, ...] = F((), "open loop: one thrust per thruster [N]")
+    reuse_tol_rad: float = F(0.0, "reuse T(q), M11(q) while joints move less [rad]", ge=0.0)
     pose: PoseGains = field(default_factory=PoseGains)
     dynamic: DynamicGains = field(default_factory=DynamicGains)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Allocation:
     """Thrust allocation (thesis eq. 3.13 or the saturated QP)."""
 
-    method: str = "pinv"
-    solver: str = "daqp"
-    damping: float = 0.05
-    weights: Vec6 = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-    rate_limit: float = 0.0  # [N per control tick]; 0: none
-    min_singular_value: float = 0.0  # QP: drop demand along weaker directions of T; 0: exact
+    method: str = F("pinv", "pinv (damped pseudoinverse + clip) or qp (saturated QP)")
+    solver: str = F("daqp", "QP back-end of the qp method")
+    damping: float = F(0.05, "lambda of the damped pseudoinverse [-]", ge=0.0)
+    weights: Vec6 = F((1.0,) * 6, "wrench weights W [-]")
+    rate_limit: float = F(0.0, "max thrust change per control tick [N]; 0: none", ge=0.0)
+    min_singular_value: float = F(0.0, "qp: drop demand along weaker directions of T; 0: exact",
+                                  ge=0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=_STRICT)
 class Scenario:
     """One run: robot, duration, initial state, environment, controller, allocation."""
 
-    name: str
-    duration_s: float
-    description: str = ""
-    robot: str = ""  # MJCF path, relative to the project root; empty: the default robot
-    resolution: str = "srmtp"  # srmtp or hqp, for task-stack scenarios
-    resolution_solver: str = "daqp"  # QP back-end of the HQP
-    resolution_damping: float = 0.05  # damping lambda of either resolution (0: exact)
+    name: str = F(..., "scenario name (the default output folder)")
+    duration_s: float = F(..., "simulated time [s]", gt=0.0)
+    description: str = F("", "one line")
+    robot: str = F("", "robot MJCF, relative to the project; empty: the Eely")
+    resolution: str = F("srmtp", "srmtp, hqp or weighted (one QP)")
+    resolution_solver: str = F("daqp", "QP back-end of the HQP / weighted QP")
+    resolution_damping: float = F(0.05, "damping lambda of either resolution; 0: exact", ge=0.0)
     initial: Initial = field(default_factory=Initial)
     simulation: Simulation = field(default_factory=Simulation)
     hydrodynamics: Hydrodynamics = field(default_factory=Hydrodynamics)
@@ -191,7 +202,7 @@ class Scenario:
     guidance: Guidance = field(default_factory=Guidance)
     configuration: Configuration = field(default_factory=Configuration)
     avoidance: Avoidance = field(default_factory=Avoidance)
-    source: str = ""  # the file it came from (set by the loader)
+    source: str = F("", "the file it came from (set by the loader)")
 
     @property
     def robot_path(self) -> Path:
@@ -205,169 +216,261 @@ class Scenario:
         return (PROJECT_ROOT / scene).resolve() if scene else None
 
 
-def _fail(where: str, key: str, message: str) -> ConfigError:
-    return ConfigError(f"{where}: {key}: {message}")
+_ADAPTER = TypeAdapter(Scenario)
 
 
-def _convert(value, hint, where: str, key: str):
-    """Check one value against a type hint (float, str, tuples of them)."""
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise _fail(where, key, f"expected true or false, got {type(value).__name__} "
-                                    f"{value!r}")
-        return value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(where, key, f"expected a number, got {type(value).__name__} {value!r}")
-        if not math.isfinite(value):
-            raise _fail(where, key, f"must be a finite number, got {value!r}")
-        return float(value)
-    if hint is str:
-        if not isinstance(value, str):
-            raise _fail(where, key, f"expected a string, got {type(value).__name__} {value!r}")
-        return value
-    if origin is tuple:
-        if not isinstance(value, list):
-            raise _fail(where, key, f"expected a list, got {type(value).__name__} {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(v, args[0], where, key) for v in value)
-        if len(value) != len(args):
-            raise _fail(where, key, f"expected {len(args)} numbers, got {len(value)}")
-        return tuple(_convert(v, a, where, key) for v, a in zip(value, args, strict=True))
-    raise TypeError(f"unsupported config type {hint!r}")  # a bug in the schema, not input
+def _display(path: tuple) -> str:
+    """``('control', 'dynamic', 'kp')`` -> ``[control.dynamic] kp``; top level: ``kp``."""
+    names = [str(p) for p in path if not isinstance(p, int)]
+    if len(names) <= 1:
+        return names[0] if names else "(file)"
+    return f"[{'.'.join(names[:-1])}] {names[-1]}"
 
 
-def _build(cls, table: dict, where: str, section: str):
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)} - {"source"}
-    unknown = sorted(set(table) - names)
-    if unknown:
-        raise _fail(where, f"{section} {unknown[0]}".strip(),
-                    f"unknown key; valid keys: {', '.join(sorted(names))}")
-    kwargs = {}
-    for name, value in table.items():
-        key = f"{section} {name}".strip()
-        if not dataclasses.is_dataclass(hints[name]):
-            kwargs[name] = _convert(value, hints[name], where, key)
-        elif not isinstance(value, dict):
-            raise _fail(where, key, f"expected a table, got {type(value).__name__}")
-        else:
-            sub = f"{section.strip('[]')}.{name}" if section else name
-            kwargs[name] = _build(hints[name], value, where, f"[{sub}]")
-    missing = [f.name for f in dataclasses.fields(cls) if f.name not in kwargs
-               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-               and f.name != "source"]
-    if missing:
-        raise _fail(where, f"{section} {missing[0]}".strip(), "missing required key")
-    return cls(**kwargs)
+def _line_of(text: str, path: tuple) -> int | None:
+    """Line (1-based) of the key at ``path`` in a TOML text, or of its table's header."""
+    names = [str(p) for p in path if not isinstance(p, int)]
+    table, key = ".".join(names[:-1]), names[-1] if names else ""
+    current, header_line = "", None
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if line.startswith("[") and not line.startswith("[["):
+            current = line.strip("[]").strip()
+            if current == ".".join(names) or current == table:
+                header_line = header_line or number
+            continue
+        if current == table and line.split("=")[0].strip() == key and "=" in line:
+            return number
+    return header_line
 
 
-def _check(s: Scenario, where: str) -> None:
+class _Source:
+    """Where a scenario came from: the file name, its text, and the --set overrides."""
+
+    def __init__(self, name: str, text: str, overridden: dict[tuple, str] | None = None):
+        self.name, self.text, self.overridden = name, text, overridden or {}
+
+    def error(self, path: tuple, message: str) -> ConfigError:
+        keys = tuple(p for p in path if not isinstance(p, int))
+        if keys in self.overridden:
+            return ConfigError(f"{self.overridden[keys]}: {message}")
+        line = _line_of(self.text, keys) if keys else None
+        where = f"{self.name}:{line}" if line else self.name
+        return ConfigError(f"{where}: {_display(keys)}: {message}")
+
+
+def _field_type(path: tuple):
+    """The annotated type of the key at ``path`` (None when it is not a schema key)."""
+    node, hint = Scenario, None
+    for name in path:
+        fields = getattr(node, "__dataclass_fields__", {})
+        if name not in fields:
+            return None
+        hint = typing.get_type_hints(node)[name]
+        node = hint
+    return hint
+
+
+def _message(error: dict, table: dict) -> str:
+    """One readable line for one pydantic error."""
+    kind, value, loc = error["type"], error.get("input"), tuple(error["loc"])
+    if kind == "unexpected_keyword_argument":
+        return "unknown key"
+    if kind == "missing" and not (loc and isinstance(loc[-1], int)):
+        return "missing required key"
+    if kind in ("missing", "too_long", "too_short"):  # a fixed-length list of the wrong size
+        keys = tuple(p for p in loc if not isinstance(p, int))
+        args = typing.get_args(_field_type(keys))
+        given = table
+        for name in keys:
+            given = given.get(name, []) if isinstance(given, dict) else []
+        return f"expected {len(args)} values, got {len(given)}"
+    msg = error["msg"][0].lower() + error["msg"][1:]
+    return f"{msg}, got {value!r}"
+
+
+def _unknown_key_hint(path: tuple) -> str:
+    """The valid keys of the table that holds ``path`` (for an unknown-key message)."""
+    node = Scenario
+    for name in path[:-1]:
+        hint = node.__dataclass_fields__.get(name)
+        if hint is None or not hasattr(hint.default_factory, "__dataclass_fields__"):
+            return ""
+        node = hint.default_factory
+    keys = [k for k in node.__dataclass_fields__ if k != "source"]
+    return f"; valid keys: {', '.join(keys)}"
+
+
+def _validate(table: dict, source: _Source) -> Scenario:
+    try:
+        return _ADAPTER.validate_json(json.dumps(table), strict=True)
+    except ValidationError as e:
+        error = e.errors()[0]
+        path = tuple(error["loc"])
+        message = _message(error, table)
+        if error["type"] == "unexpected_keyword_argument":
+            message += _unknown_key_hint(path)
+        raise source.error(path, message) from None
+    except ValueError as e:  # json.dumps of a TOML date or time
+        raise ConfigError(f"{source.name}: unsupported value ({e})") from None
+
+
+def _check(s: Scenario, source: _Source) -> None:
+    """Checks across fields and against the installed world (solvers, files)."""
     def need(ok: bool, key: str, message: str):
         if not ok:
-            raise _fail(where, key, message)
+            raise source.error(tuple(key.split(".")), message)
 
-    need(s.duration_s > 0.0, "duration_s", "must be > 0")
     sim = s.simulation
-    need(sim.physics_hz >= 500.0, "[simulation] physics_hz", "must be >= 500")
-    need(0.0 < sim.control_hz <= sim.physics_hz, "[simulation] control_hz",
-         "must be in (0, physics_hz]")
-    need(0.0 < sim.hydro_hz <= sim.physics_hz, "[simulation] hydro_hz",
-         "must be in (0, physics_hz]")
-    need(sim.thruster_tau_s >= 0.0, "[simulation] thruster_tau_s", "must be >= 0")
-    for name in ("cb_offset", "skin_friction", "cross_flow", "nose_drag", "roll_damping"):
-        need(getattr(s.hydrodynamics, name) >= 0.0, f"[hydrodynamics] {name}", "must be >= 0")
-    need(all(len(row) == 4 for row in s.current.table), "[current] table",
+    need(sim.control_hz <= sim.physics_hz, "simulation.control_hz", "must be <= physics_hz")
+    need(sim.hydro_hz <= sim.physics_hz, "simulation.hydro_hz", "must be <= physics_hz")
+    need(all(len(row) == 4 for row in s.current.table), "current.table",
          "rows must be [t, vx, vy, vz]")
-    need(s.control.mode in CONTROL_MODES, "[control] mode",
+    need(s.control.mode in CONTROL_MODES, "control.mode",
          f"must be one of {', '.join(CONTROL_MODES)}, not {s.control.mode!r}")
-    need(s.allocation.method in ALLOCATIONS, "[allocation] method",
+    need(s.allocation.method in ALLOCATIONS, "allocation.method",
          f"must be one of {', '.join(ALLOCATIONS)}, not {s.allocation.method!r}")
     need(s.resolution in RESOLUTIONS, "resolution",
          f"must be one of {', '.join(RESOLUTIONS)}, not {s.resolution!r}")
-    need(s.control.reuse_tol_rad >= 0.0, "[control] reuse_tol_rad", "must be >= 0")
-    need(s.allocation.rate_limit >= 0.0, "[allocation] rate_limit", "must be >= 0")
-    need(s.allocation.min_singular_value >= 0.0, "[allocation] min_singular_value",
-         "must be >= 0")
-    for key, solver in (("[allocation] solver", s.allocation.solver),
+    for key, solver in (("allocation.solver", s.allocation.solver),
                         ("resolution_solver", s.resolution_solver)):
         try:
             check_solver(solver)
         except SolverNotFound as e:
-            raise _fail(where, key, str(e)) from e
-    need(s.resolution_damping >= 0.0, "resolution_damping", "must be >= 0")
+            raise source.error(tuple(key.split(".")), str(e)) from e
     _check_guidance(s, need)
     _check_avoidance(s, need)
     need(not s.robot or s.robot_path.is_file(), "robot", f"file not found: {s.robot_path}")
-    if s.control.pose.target_position:
-        need(len(s.control.pose.target_position) == 3, "[control.pose] target_position",
-             "expected 3 numbers")
-    if s.control.pose.target_rpy_deg:
-        need(len(s.control.pose.target_rpy_deg) == 3, "[control.pose] target_rpy_deg",
-             "expected 3 numbers")
+    for key in ("target_position", "target_rpy_deg"):
+        value = getattr(s.control.pose, key)
+        need(len(value) in (0, 3), f"control.pose.{key}", "expected 3 numbers")
 
 
 def _check_guidance(s: Scenario, need) -> None:
-    g, c = s.guidance, s.configuration
-    need(g.path in PATHS, "[guidance] path", f"must be one of {PATHS}, not {g.path!r}")
-    for name in ("lookahead", "surge_speed", "attitude_gain"):
-        need(getattr(g, name) > 0.0, f"[guidance] {name}", "must be > 0")
-    need(g.switch_distance >= 0.0, "[guidance] switch_distance", "must be >= 0")
-    need(all(len(w) == 3 for w in g.waypoints), "[guidance] waypoints", "rows must be [x, y, z]")
+    g = s.guidance
+    need(g.path in PATHS, "guidance.path", f"must be one of {PATHS}, not {g.path!r}")
+    need(all(len(w) == 3 for w in g.waypoints), "guidance.waypoints", "rows must be [x, y, z]")
     if s.control.mode == "path_following":
-        need(bool(g.waypoints) != bool(g.path), "[guidance]",
+        need(bool(g.waypoints) != bool(g.path), "guidance.waypoints",
              "give either waypoints or a generated path, not both or neither")
     if g.path == "spiral":
-        need(len(g.spiral_start) == 2, "[guidance] spiral_start", "expected [x, y]")
-        need(len(g.spiral_z) in (0, 2), "[guidance] spiral_z", "expected [z_start, z_end]")
-        need(g.spiral_waypoints >= 3, "[guidance] spiral_waypoints", "must be >= 3")
-        need(g.spiral_turns >= 0 and g.spiral_turns == int(g.spiral_turns),
-             "[guidance] spiral_turns", "must be a whole number >= 0")
-    need(0.0 <= c.curve_factor <= 1.0, "[configuration] curve_factor", "must be in [0, 1]")
-    for name in ("gain", "posture_gain", "front_length", "rear_length"):
-        need(getattr(c, name) >= 0.0, f"[configuration] {name}", "must be >= 0")
+        need(len(g.spiral_start) == 2, "guidance.spiral_start", "expected [x, y]")
+        need(len(g.spiral_z) in (0, 2), "guidance.spiral_z", "expected [z_start, z_end]")
+        need(g.spiral_turns == int(g.spiral_turns), "guidance.spiral_turns",
+             "must be a whole number")
 
 
 def _check_avoidance(s: Scenario, need) -> None:
     a = s.avoidance
-    need(a.form in AVOIDANCE_FORMS, "[avoidance] form",
+    need(a.form in AVOIDANCE_FORMS, "avoidance.form",
          f"must be one of tasks, damper (or empty), not {a.form!r}")
-    for name in ("radius", "cruise_speed", "goal_tolerance"):
-        need(getattr(a, name) > 0.0, f"[avoidance] {name}", "must be > 0")
-    for name in ("ca_gain", "directional_gain", "safety", "orientation_gain", "posture_gain",
-                 "influence", "damper_gain"):
-        need(getattr(a, name) >= 0.0, f"[avoidance] {name}", "must be >= 0")
-    need((a.safety or a.radius) < (a.influence or a.radius + 1.0), "[avoidance] influence",
+    need((a.safety or a.radius) < (a.influence or a.radius + 1.0), "avoidance.influence",
          "must exceed the safety distance (safety, or radius when safety = 0)")
     if s.control.mode == "collision_avoidance":
-        need(bool(a.scene), "[avoidance] scene", "missing: the obstacle scene MJCF")
-        need(len(a.goal) == 3, "[avoidance] goal", "expected [x, y, z]")
+        need(bool(a.scene), "avoidance.scene", "missing: the obstacle scene MJCF")
+        need(len(a.goal) == 3, "avoidance.goal", "expected [x, y, z]")
     if a.scene:
-        need(s.scene_path.is_file(), "[avoidance] scene", f"file not found: {s.scene_path}")
+        need(s.scene_path.is_file(), "avoidance.scene", f"file not found: {s.scene_path}")
 
 
-def load_scenario(path: str | Path, **overrides) -> Scenario:
-    """Read and validate a scenario TOML; ``overrides`` replace top-level or
-    ``allocation_method``/``allocation_solver`` values (from the CLI)."""
+def parse_override(text: str) -> tuple[tuple[str, ...], object]:
+    """``"control.dynamic.kp=[1,1,1,1,1,1]"`` -> (key path, value); the value is read as TOML
+    (numbers, booleans, lists, quoted strings), or taken as a bare string."""
+    key, sep, raw = text.partition("=")
+    path = tuple(k.strip() for k in key.strip().split("."))
+    if not sep or not all(path):
+        raise ConfigError(f"--set {text!r}: expected section.key=value")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return path, value
+
+
+def _apply(table: dict, path: tuple[str, ...], value) -> None:
+    node = table
+    for name in path[:-1]:
+        child = node.setdefault(name, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"--set {'.'.join(path)}: {name} is not a table")
+        node = child
+    node[path[-1]] = value
+
+
+# keyword overrides of the CLI: the key they set and the flag that names them in errors
+CLI_SHORTHANDS = {
+    "allocation_method": ("allocation.method", "--allocation"),
+    "allocation_solver": ("allocation.solver", "--solver"),
+    "resolution_solver": ("resolution_solver", "--solver"),
+    "resolution": ("resolution", "--resolution"),
+    "duration_s": ("duration_s", "duration_s"),
+}
+
+
+def load_scenario(path: str | Path, sets=(), **overrides) -> Scenario:
+    """Read and validate a scenario TOML.
+
+    ``sets`` are ``section.key=value`` strings (the CLI's ``--set``); ``overrides`` are
+    dotted keys with values (``{"allocation.method": "qp"}``; None is ignored), with the
+    CLI shorthands ``allocation_method`` / ``allocation_solver``. Both are applied to the
+    file's table before validation, so they are checked like the file itself.
+    """
     path = Path(path)
-    where = path.name
     if not path.is_file():
         raise ConfigError(f"{path}: scenario file not found")
     try:
-        table = tomllib.loads(path.read_text())
+        text = path.read_text()
+        table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{where}: malformed TOML ({e})") from e
+        raise ConfigError(f"{path.name}: malformed TOML ({e})") from e
     except UnicodeDecodeError as e:
-        raise ConfigError(f"{where}: not a text file ({e.reason})") from e
-    scenario = _build(Scenario, table, where, "")
-    alloc = scenario.allocation
-    alloc = dataclasses.replace(
-        alloc,
-        method=overrides.pop("allocation_method", None) or alloc.method,
-        solver=overrides.pop("allocation_solver", None) or alloc.solver,
-    )
-    changes = {k: v for k, v in overrides.items() if v is not None}
-    scenario = dataclasses.replace(scenario, allocation=alloc, source=str(path), **changes)
-    _check(scenario, where)
+        raise ConfigError(f"{path.name}: not a text file ({e.reason})") from e
+    labels = {}
+    for item in sets:
+        key, value = parse_override(item)
+        _apply(table, key, value)
+        labels[key] = f"--set {'.'.join(key)}"
+    for name, value in overrides.items():
+        if value is not None:
+            key = tuple(CLI_SHORTHANDS.get(name, (name,))[0].split("."))
+            _apply(table, key, value)
+            labels[key] = CLI_SHORTHANDS.get(name, (name, f"--set {name}"))[1]
+    table["source"] = str(path)
+    source = _Source(path.name, text, labels)
+    scenario = _validate(table, source)
+    _check(scenario, source)
     return scenario
+
+
+def schema_markdown() -> str:
+    """The scenario-file reference (every table and key, type, default, description)."""
+    schema = _ADAPTER.json_schema()
+    defs = schema.get("$defs", {})
+    lines = ["# Scenario file reference", "",
+             "Generated from the schema in `usm_qp/scenarios/config.py` by "
+             "`python -m usm_qp.scenarios.config > docs/scenario_reference.md`.", ""]
+
+    def table(name: str, node: dict, prefix: str) -> None:
+        lines.extend([f"## `{prefix or 'top level'}`", "", node.get("description", ""), "",
+                      "| key | type | default | description |", "|---|---|---|---|"])
+        subtables = []
+        for key, prop in node["properties"].items():
+            if key == "source":
+                continue
+            ref = prop.get("$ref") or (prop.get("allOf") or [{}])[0].get("$ref")
+            if ref:
+                subtables.append((key, defs[ref.split("/")[-1]]))
+                continue
+            kind = prop.get("type", "")
+            default = json.dumps(prop.get("default", "required"))
+            lines.append(f"| `{key}` | {kind} | `{default}` | {prop.get('description', '')} |")
+        lines.append("")
+        for key, sub in subtables:
+            table(key, sub, f"{prefix}.{key}" if prefix else key)
+
+    table("Scenario", schema, "")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(schema_markdown(), end="")

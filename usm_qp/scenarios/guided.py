@@ -22,7 +22,7 @@ from usm_qp.errors import ConfigError
 from usm_qp.guidance import LineOfSightGuidance, WaypointPath
 from usm_qp.guidance.library import docking_spiral, waypoint_course
 from usm_qp.kinematics import Robot
-from usm_qp.resolutions import HQP, SRMTP, Resolution
+from usm_qp.resolutions import HQP, SRMTP, Resolution, WeightedQP
 from usm_qp.scenarios.config import Scenario
 
 
@@ -31,9 +31,12 @@ def _where(scenario: Scenario) -> str:
 
 
 def build_resolution(scenario: Scenario) -> Resolution:
-    """SRMTP or HQP as the scenario names them, with its damping and QP back-end."""
+    """SRMTP, HQP or the weighted QP as the scenario names them (damping, back-end)."""
     if scenario.resolution == "hqp":
         return HQP(solver=scenario.resolution_solver, damping=scenario.resolution_damping)
+    if scenario.resolution == "weighted":
+        return WeightedQP(solver=scenario.resolution_solver,
+                          damping=max(scenario.resolution_damping, 1e-6))
     return SRMTP(damping=scenario.resolution_damping)
 
 
@@ -89,7 +92,7 @@ def build_world(scenario: Scenario) -> World:
 def avoidance_params(scenario: Scenario) -> AvoidanceParams:
     """AvoidanceParams from ``[avoidance]`` (form by resolution when not given)."""
     a = scenario.avoidance
-    form = a.form or ("damper" if scenario.resolution == "hqp" else "tasks")
+    form = a.form or ("tasks" if scenario.resolution == "srmtp" else "damper")
     safety = a.safety or a.radius
     influence = a.influence or a.radius + 1.0
     # xi = K_CA (d_i - d_s) makes the damper d_dot >= -K_CA (d - d_s): the CA gain's rate

@@ -130,7 +130,30 @@ def _plot_context(scenario: Scenario, controller) -> dict:
     return context
 
 
-def write_outputs(result: ScenarioResult, out: Path) -> None:
+def write_video(result: ScenarioResult, path: Path, fps: float = 10.0) -> Path:
+    """Render the run (path or obstacles and CAP distances visible) to MP4, or GIF."""
+    import mujoco
+
+    from usm_qp.kinematics.mujoco_convert import qpos_from_q
+    from usm_qp.reports.video import render_video
+
+    scenario, log = result.scenario, result.log
+    model = mujoco.MjModel.from_xml_path(str(scenario.scene_path or scenario.robot_path))
+    step = max(1, int(round(scenario.simulation.control_hz / fps)))
+    ticks = range(0, len(log.t), step)
+    captions = []
+    for k in ticks:
+        line = [f"{scenario.name}  t = {log.t[k]:6.1f} s"]
+        line += [f"d({c}) = {result.series[f'distance_{c}'][k]:.2f} m"
+                 for c in ("cap_e", "cap_b", "cap_r") if f"distance_{c}" in result.series]
+        if "path_deviation" in result.series:
+            line.append(f"path deviation = {result.series['path_deviation'][k]:.3f} m")
+        captions.append(line)
+    return render_video(model, np.array([qpos_from_q(log.q[k]) for k in ticks]), path, fps=fps,
+                        waypoints=result.context.get("waypoints"), captions=captions)
+
+
+def write_outputs(result: ScenarioResult, out: Path, video: bool = False) -> None:
     """Write metrics.json, timeseries.npz and the plots into ``out`` atomically.
 
     Everything goes to a temporary folder next to ``out`` first, which then replaces
@@ -145,6 +168,8 @@ def write_outputs(result: ScenarioResult, out: Path) -> None:
         (tmp / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
         np.savez_compressed(tmp / "timeseries.npz", **result.log.arrays(), **result.series)
         write_plots(result.log, tmp, result.series, result.context)
+        if video:
+            write_video(result, tmp / "video.mp4")
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)
