@@ -1,20 +1,28 @@
 """Micro benchmark: per-tick time of kinematics + a 4-level stack, SRMTP vs HQP vs pink.
 
-Each case is a named tick ``q -> zeta`` that includes the kinematics (``robot.state``),
-building the rows and solving. The stack: (1) collision-like inequalities as raw
-``LinearInequality`` rows (velocity dampers on cap_e, cap_b, cap_r; the one on cap_e
-blocks part of the end-effector motion, so HQP really solves QPs), (2) end-effector
-position, (3) rear position, (4) posture. pink solves the equivalent three tasks (no
-priorities, no collision rows; its default joint limits) in one weighted QP.
+Every IK case is a named tick ``q -> zeta`` that includes the kinematics (the state is
+updated in place, ``robot.state(q, out=state)``, unless the case says "fresh"),
+evaluating the stack's rows and solving. The stack, built once as a controller would:
+(1) collision-like inequalities (velocity dampers on cap_e, cap_b, cap_r, recomputed
+from the state every tick; the one on cap_e blocks part of the end-effector motion, so
+HQP really solves a QP and SRMTP activates a row), (2) end-effector position, (3) rear
+position, (4) posture. pink solves the equivalent three tasks (no priorities, no
+collision rows; its default joint limits) in one weighted QP; its tick is
+``Configuration.update`` (its kinematics) + ``solve_ik``. The collision step is
+``World.distances`` (3 CAPs + 9 modules vs ``robots/scenes/course.xml``), from an
+already computed state, on the configurations of ``benchmarks/collision.py``.
 
-    .venv/bin/python benchmarks/micro.py [--ticks 300] [--out docs/benchmarks.md]
+    .venv/bin/python benchmarks/micro.py [--ticks 3000] [--out docs/benchmarks.md]
 
-A new timing (e.g. with real collision distances) is one more entry in ``cases()``.
+A new timing is one more entry in ``cases()``. Every case runs in the same process, the
+cases taking turns in rounds, so a load change on the machine hits them all alike.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import os
 import platform
 import time
 from collections.abc import Callable
@@ -24,24 +32,28 @@ from pathlib import Path
 import numpy as np
 
 from usm_qp import DEFAULT_ROBOT, Robot
+from usm_qp.collision import World
+from usm_qp.paths import SCENES_DIR
 from usm_qp.resolutions import HQP, SRMTP, WeightedQP
 from usm_qp.solvers import available_solvers
 from usm_qp.stack import Stack
-from usm_qp.tasks import FramePosition, JointPosture, LinearInequality
+from usm_qp.tasks import FramePosition, JointPosture, LinearInequality, Task, TaskKind, TaskRows
 
 ROOT = Path(__file__).resolve().parents[1]
 CAPS = ("cap_e", "cap_b", "cap_r")
-Tick = Callable[[np.ndarray], np.ndarray]
+Tick = Callable[[object], object]
 DAMPER_RATES = np.array([0.05, 0.5, 0.5])  # xi (d - d_s) / (d_i - d_s) per CAP [m/s]
+INFLUENCE = 1.0  # d_i of the collision step [m]
 
 
 @dataclass(frozen=True)
 class Case:
-    """A named per-tick function and what it is compared against."""
+    """A named per-tick function, its group and the inputs it is timed on."""
 
     name: str
     make: Callable[[Robot, dict], Tick]
-    group: str  # "kinematics", "usm-qp" or "pink"
+    group: str  # "kinematics", "srmtp", "hqp", "weighted", "pink", "collision"
+    inputs: str = "q"  # "q": IK configurations; "course": states on the obstacle course
 
 
 def goals(robot: Robot, q: np.ndarray) -> dict:
@@ -51,32 +63,61 @@ def goals(robot: Robot, q: np.ndarray) -> dict:
             "rear": state.position("rear") + [0.0, -0.2, 0.1]}
 
 
-def collision_rows(state, ee_goal) -> LinearInequality:
-    """Velocity dampers n^T J_p zeta >= -xi (d - d_s) / (d_i - d_s), one per CAP."""
-    robot = state.robot
-    rows = np.empty((len(CAPS), robot.nv))
-    for i, cap in enumerate(CAPS):
-        fid = robot.frame_id(cap)
-        p = state.data.oMf[fid].translation
-        n = p - ee_goal if cap == "cap_e" else np.array([0.0, (-1.0) ** i, 0.0])
-        n = n / np.linalg.norm(n)  # from the "obstacle" to the CAP
-        rows[i] = -n @ state.frame_jacobian(fid, "world")[:3]  # -d_dot per unit zeta
-    return LinearInequality(rows, DAMPER_RATES, name="collision")
+def _damper_jacobian(state, fids, ee_goal) -> np.ndarray:
+    """-n^T J_p per CAP (3 x nv): n from the "obstacle" to the CAP.
+
+    cap_e's obstacle sits at ee_goal; cap_b's and cap_r's normals are world -y and +y.
+    """
+    rows = np.empty((len(fids), state.robot.nv))
+    n = state.data.oMf[fids[0]].translation - ee_goal
+    n /= np.sqrt(n @ n)
+    rows[0] = -n @ state.frame_jacobian(fids[0], "world")[:3]  # -d_dot per unit zeta
+    rows[1] = state.frame_jacobian(fids[1], "world")[1]  # n = (0, -1, 0)
+    rows[2] = -state.frame_jacobian(fids[2], "world")[1]  # n = (0, 1, 0)
+    return rows
 
 
-def usm_tick(resolution, diagnostics: bool = False) -> Callable[[Robot, dict], Tick]:
-    """The usm-qp tick; its resolution's own solve times are kept in ``tick.solve_s``."""
+class DamperRows(Task):
+    """Velocity dampers ``-n^T J_p zeta <= rate`` on the three CAPs, from the state."""
+
+    kind = TaskKind.INEQUALITY
+
+    def __init__(self, robot: Robot, ee_goal: np.ndarray, name: str = "collision"):
+        self.name, self.ee_goal = name, np.asarray(ee_goal, dtype=float)
+        self.fids = [robot.frame_id(c) for c in CAPS]
+        self._lower = np.full(len(CAPS), -np.inf)
+
+    def rows(self, state=None) -> TaskRows:
+        """``-n^T J_p zeta <= DAMPER_RATES`` at ``state``."""
+        J = _damper_jacobian(state, self.fids, self.ee_goal)
+        return TaskRows.trusted(self.name, J, self._lower, DAMPER_RATES, self.kind)
+
+
+def usm_tick(resolution, diagnostics: bool = False,
+             fresh: bool = False) -> Callable[[Robot, dict], Tick]:
+    """The usm-qp tick; the resolution's own solve times are kept in ``tick.solve_s``.
+
+    ``fresh``: the tick as written before state reuse: a new ``robot.state(q)`` and a
+    new Stack (collision rows as a LinearInequality) every tick.
+    """
 
     def make(robot: Robot, goal: dict) -> Tick:
         ee = FramePosition(robot, "end_effector", goal["ee"], gain=1.0)
         rear = FramePosition(robot, "rear", goal["rear"], gain=1.0)
         posture = JointPosture(robot, gain=0.1)
+        stack = Stack([DamperRows(robot, goal["ee"]), ee, rear, posture])
+        fids = [robot.frame_id(c) for c in CAPS]
+        state = robot.state(robot.neutral())
         solve_s: list[float] = []
 
         def tick(q):
-            state = robot.state(q)
-            stack = Stack([collision_rows(state, goal["ee"]), ee, rear, posture])
-            sol = resolution.solve(stack, state)
+            if fresh:
+                st = robot.state(q)
+                rows = LinearInequality(_damper_jacobian(st, fids, goal["ee"]), DAMPER_RATES,
+                                        name="collision")
+                sol = resolution.solve(Stack([rows, ee, rear, posture]), st)
+            else:
+                sol = resolution.solve(stack, robot.state(q, out=state))
             if diagnostics:
                 sol.levels  # noqa: B018 (computed on first access)
             solve_s.append(sol.time_s)
@@ -88,9 +129,25 @@ def usm_tick(resolution, diagnostics: bool = False) -> Callable[[Robot, dict], T
     return make
 
 
-def kinematics_tick(robot: Robot, goal: dict) -> Tick:
-    """Only robot.state(q): the kinematics every usm-qp case includes."""
-    return lambda q: robot.state(q).q
+def kinematics_tick(reuse: bool) -> Callable[[Robot, dict], Tick]:
+    """Only the kinematics every usm-qp case includes: fresh or updated in place."""
+
+    def make(robot: Robot, goal: dict) -> Tick:
+        if not reuse:
+            return lambda q: robot.state(q)
+        state = robot.state(robot.neutral())
+        return lambda q: robot.state(q, out=state)
+
+    return make
+
+
+def rows_tick(robot: Robot, goal: dict) -> Tick:
+    """Kinematics (reused state) + Stack.evaluate of the benchmark stack, no solve."""
+    ee = FramePosition(robot, "end_effector", goal["ee"], gain=1.0)
+    rear = FramePosition(robot, "rear", goal["rear"], gain=1.0)
+    stack = Stack([DamperRows(robot, goal["ee"]), ee, rear, JointPosture(robot, gain=0.1)])
+    state = robot.state(robot.neutral())
+    return lambda q: stack.evaluate(robot.state(q, out=state))
 
 
 def pink_tick(solver: str) -> Callable[[Robot, dict], Tick]:
@@ -118,20 +175,51 @@ def pink_tick(solver: str) -> Callable[[Robot, dict], Tick]:
     return make
 
 
+def collision_tick(robot: Robot, goal: dict) -> Tick:
+    """One collision step from a computed state: broad + narrow phase + Jacobian rows."""
+    world = _course_world()
+    return lambda state: world.distances(state, influence=INFLUENCE)
+
+
+def _course_world() -> World:
+    return World.from_mjcf(SCENES_DIR / "course.xml")
+
+
+def _collision_benchmark():
+    spec = importlib.util.spec_from_file_location("collision_benchmark",
+                                                  ROOT / "benchmarks" / "collision.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def cases() -> list[Case]:
     """Every timed case; add a row by appending a Case."""
-    out = [Case("kinematics only (robot.state)", kinematics_tick, "kinematics"),
-           Case("SRMTP (eq. 3.5, damping 1e-3)", usm_tick(SRMTP(damping=1e-3)), "usm-qp")]
     solvers = available_solvers()
-    out += [Case(f"HQP {s}", usm_tick(HQP(solver=s)), "usm-qp") for s in solvers]
-    out.append(Case("HQP proxqp via qpsolvers (no native API, no warm start)",
-                    usm_tick(HQP(solver="proxqp", eps_abs=1e-10, eps_rel=0.0)), "usm-qp"))
-    out.append(Case("HQP daqp via qpsolvers (no native API)",
-                    usm_tick(HQP(solver="daqp", primal_tol=1e-9)), "usm-qp"))
-    out.append(Case("HQP daqp, reading .levels diagnostics",
-                    usm_tick(HQP(solver="daqp"), diagnostics=True), "usm-qp"))
-    out.append(Case("WeightedQP daqp (one QP, like pink)", usm_tick(WeightedQP(solver="daqp")),
-                    "usm-qp"))
+    out = [Case("kinematics, fresh state (robot.state(q))", kinematics_tick(False),
+                "kinematics"),
+           Case("kinematics, reused state (robot.state(q, out=state))", kinematics_tick(True),
+                "kinematics"),
+           Case("kinematics + Stack.evaluate (rows, no solve)", rows_tick, "rows"),
+           Case("SRMTP (eq. 3.5, damping 1e-3)", usm_tick(SRMTP(damping=1e-3)), "srmtp"),
+           Case("SRMTP, fresh state + stack rebuilt per tick",
+                usm_tick(SRMTP(damping=1e-3), fresh=True), "srmtp")]
+    out += [Case(f"HQP {s}", usm_tick(HQP(solver=s)), "hqp") for s in solvers]
+    if "daqp" in solvers:
+        out += [Case("HQP daqp, fresh state + stack rebuilt per tick",
+                     usm_tick(HQP(solver="daqp"), fresh=True), "hqp-variant"),
+                Case("HQP daqp via qpsolvers (no native API)",
+                     usm_tick(HQP(solver="daqp", primal_tol=1e-9)), "hqp-variant"),
+                Case("HQP daqp, reading .levels diagnostics",
+                     usm_tick(HQP(solver="daqp"), diagnostics=True), "hqp-variant"),
+                Case("WeightedQP daqp (one QP, like pink)",
+                     usm_tick(WeightedQP(solver="daqp")), "weighted")]
+    if "proxqp" in solvers:
+        out.append(Case("HQP proxqp via qpsolvers (no native API, no warm start)",
+                        usm_tick(HQP(solver="proxqp", eps_abs=1e-10, eps_rel=0.0)),
+                        "hqp-variant"))
+    out.append(Case("collision step (3 CAPs + 9 modules vs course.xml, d_i = 1 m)",
+                    collision_tick, "collision", inputs="course"))
     try:
         import pink  # noqa: F401
     except ImportError:
@@ -141,21 +229,25 @@ def cases() -> list[Case]:
     return out
 
 
-def median_ticks(ticks: list[Tick], qs: list[np.ndarray], n: int, rounds: int = 10) -> list[float]:
-    """Median wall time [s] of one tick per case; the cases take turns in ``rounds``
-    batches so that a load change on the machine hits them all alike."""
-    for tick in ticks:  # warm-up (first QP workspaces, caches)
-        for q in qs[:5]:
-            tick(q)
+def median_ticks(ticks: list[Tick], inputs: list[list], n: int,
+                 rounds: int = 10) -> list[float]:
+    """Median wall time [s] of one tick per case (``inputs[i]`` feeds ``ticks[i]``); the
+    cases take turns in ``rounds`` batches so that a load change hits them all alike."""
+    for tick, xs in zip(ticks, inputs, strict=True):  # warm-up (QP workspaces, caches)
+        for x in xs[:5]:
+            tick(x)
+        if hasattr(tick, "solve_s"):
+            tick.solve_s.clear()
     times: list[list[float]] = [[] for _ in ticks]
     per_round = max(1, n // rounds)
+    perf = time.perf_counter
     for r in range(rounds):
-        for tick, out in zip(ticks, times, strict=True):
+        for tick, xs, out in zip(ticks, inputs, times, strict=True):
             for i in range(per_round):
-                q = qs[(r * per_round + i) % len(qs)]
-                t0 = time.perf_counter()
-                tick(q)
-                out.append(time.perf_counter() - t0)
+                x = xs[(r * per_round + i) % len(xs)]
+                t0 = perf()
+                tick(x)
+                out.append(perf() - t0)
     return [float(np.median(t)) for t in times]
 
 
@@ -172,12 +264,86 @@ def table(rows: list[tuple[Case, float, float | None]]) -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
+def targets(rows: list[tuple[Case, float, float | None]]) -> str:
+    """Issue 3 and 4's acceptance checks, read off the same run."""
+    def best(group):
+        found = [(t, s, c) for c, t, s in rows if c.group == group]
+        return min(found, key=lambda x: x[0]) if found else None
+
+    lines = []
+    pink, hqp, srmtp, coll = best("pink"), best("hqp"), best("srmtp"), best("collision")
+    if pink and hqp:
+        ratio = hqp[0] / pink[0]
+        lines.append(f"- Issue 3, HQP <= 1.0x pink: best HQP ({hqp[2].name}) "
+                     f"{1e6 * hqp[0]:.1f} us per tick vs {pink[2].name} {1e6 * pink[0]:.1f} us"
+                     f" = {ratio:.2f}x: {'met' if ratio <= 1.0 else 'missed'}.")
+    if srmtp:
+        t, s, _ = srmtp
+        lines.append(f"- Issue 3, SRMTP <= 50 us: the solve (Solution.time_s) {1e6 * s:.1f} us "
+                     f"({'met' if s <= 50e-6 else 'missed'}); the full tick (kinematics + rows"
+                     f" + solve) {1e6 * t:.1f} us ({'met' if t <= 50e-6 else 'missed'}).")
+    if coll:
+        lines.append(f"- Issue 4, collision step <= 30 us: {1e6 * coll[0]:.1f} us "
+                     f"({'met' if coll[0] <= 30e-6 else 'missed'}).")
+    kin, rows_ = best("kinematics"), best("rows")
+    if kin and rows_ and hqp and srmtp:
+        lines.append(
+            f"- Where an IK tick goes: kinematics {1e6 * kin[0]:.1f} us (reused state), "
+            f"kinematics + rows {1e6 * rows_[0]:.1f} us, HQP solve {1e6 * hqp[1]:.1f} us, "
+            f"SRMTP solve {1e6 * srmtp[1]:.1f} us; the HQP tick costs "
+            f"{1e6 * (hqp[0] - rows_[0] - hqp[1]):.1f} us more than kinematics + rows + "
+            "solve timed apart (Solution bookkeeping, and more Python code per tick than "
+            "stays hot in the CPU caches).")
+    return "\n".join(lines)
+
+
+WHY = """## What dominates (profiled with cProfile and line_profiler)
+
+Every matrix here is at most 14 wide, so a tick is a few dozen numpy / LAPACK calls whose
+cost is their call overhead (0.5-1.5 us each, ~2 us through scipy's LAPACK wrappers), not
+their arithmetic. Measured per call on this machine:
+
+- **HQP (daqp)**: three SVDs (`dgesdd`: the null-space bases of the end-effector and rear
+  levels, 3x14 and 3x11, ~4.5 us each, and the minimum-norm solution of the posture level,
+  8x8, ~10 us; that matrix is rank 7, so a Cholesky / QR shortcut does not apply), one
+  daqp QP at the end-effector level (the collision row blocks it; ~5 us in daqp, ~15 us
+  with building H, C and the bounds), feasibility checks against the kept rows, and the
+  bookkeeping of the cascade. pink evaluates three tasks and solves one QP.
+- **SRMTP**: the thesis' activation rule (eq. 4.19) activates the blocking collision row
+  after the end-effector level and recomputes from level 1: two passes, four damped
+  pseudoinverses (`dposv`), three null-space SVDs and five activation checks.
+- **Rows** (~30 us with the kinematics): three FramePosition-like tasks at ~4 us each
+  (Jacobian lookup and copy, feedback law), the collision-like rows ~9 us, and stacking the
+  levels ~7 us.
+- **Collision step**: Coal's narrow phase for the ~22 pairs the broad phase keeps
+  (`pin.computeDistances`, C++) ~9.5 us; the numpy broad phase (bounding sphere vs
+  obstacle AABB, 12 x 8 pairs) ~7.5 us; reading the results through the verified memory
+  map of Coal's results ~6 us (it was ~35 us with one Python call per pair); the distance
+  Jacobian rows ~7 us; assembling `Distances` the rest. Reaching 30 us would need the
+  broad phase and the Jacobian rows in compiled code; timed alone
+  (`benchmarks/collision.py`, one configuration at a time) the step is ~10 us faster
+  than here, where it runs between the IK cases."""
+
+
+def _machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{cpu}, {os.cpu_count()} logical cores (shared, noisy), Python "
+            f"{platform.python_version()}, numpy {np.__version__}")
+
+
+def main(argv: list[str] | None = None) -> None:
     """Time every case and write docs/benchmarks.md."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ticks", type=int, default=300)
+    parser.add_argument("--ticks", type=int, default=3000)
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmarks.md")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
 
     robot = Robot.from_mjcf(DEFAULT_ROBOT)
     rng = np.random.default_rng(2018)
@@ -190,25 +356,44 @@ def main() -> None:
         q[7:] += rng.uniform(-0.02, 0.02, robot.n_joints)
         qs.append(q)
     all_cases = cases()
+    course = []
+    if any(c.inputs == "course" for c in all_cases):
+        course_qs = _collision_benchmark().configurations(robot, _course_world(), 20)
+        course = [robot.state(q) for q in course_qs]
     ticks = [case.make(robot, goal) for case in all_cases]
-    medians = median_ticks(ticks, qs, args.ticks)
+    inputs = [course if case.inputs == "course" else qs for case in all_cases]
+    medians = median_ticks(ticks, inputs, args.ticks)
     solves = [float(np.median(t.solve_s)) if getattr(t, "solve_s", None) else None
               for t in ticks]
     rows = list(zip(all_cases, medians, solves, strict=True))
-    text = table(rows)
+    text, checks = table(rows), targets(rows)
     print(text)
+    print(checks)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(
         "# Micro benchmark: one IK tick\n\n"
-        "Kinematics (robot.state) + building the rows + solving, median over "
-        f"{args.ticks} ticks, on {platform.processor() or platform.machine()} "
-        f"(Python {platform.python_version()}). Stack: collision-like inequalities "
-        "(3 velocity-damper rows, one active), end-effector position, rear position, "
-        "posture. pink solves the same three equality tasks as one weighted QP "
-        "(no collision rows, its default joint limits). 'of which solve' is the "
-        "resolution's own time (Solution.time_s), without kinematics and row building; "
-        "per-level diagnostics are computed only when `.levels` is read.\n\n"
-        f"{text}\n\nRegenerate with:\n\n    .venv/bin/python benchmarks/micro.py\n"
+        f"Median over {args.ticks} ticks per case, every case in the same run, taking turns "
+        f"in 10 rounds, on {_machine()}. Single-threaded BLAS is not forced; numbers "
+        "move by +-10 % between runs on this machine, compare rows of one table only.\n\n"
+        "**What is measured.** 'median per tick' is the whole tick `q -> zeta`: the "
+        "kinematics (`robot.state(q, out=state)`, i.e. FK + every joint Jacobian, updated "
+        "in place), evaluating the stack's rows (`Stack.evaluate`), and the resolution. "
+        "'of which solve' is the resolution's own time (`Solution.time_s`), without "
+        "kinematics and row building; per-level diagnostics are computed only when "
+        "`.levels` is read. The stack: collision-like inequalities (3 velocity-damper rows "
+        "from the state, one of which blocks the end effector, so HQP solves a QP and "
+        "SRMTP activates a row), end-effector position, rear position, posture. pink "
+        "(`Configuration.update` + `solve_ik`) solves the same three equality tasks as one "
+        "weighted QP (no collision rows, its default joint limits). 'fresh state + stack "
+        "rebuilt' is the tick as the previous version of this script wrote it (a new "
+        "`robot.state(q)`, whose `createData` alone costs ~25 us, and a new Stack per "
+        "tick). The collision step is `World.distances(state, influence=1.0)` for 3 CAPs + "
+        "9 module capsules against the 8 cylinders of `robots/scenes/course.xml`, from an "
+        "already computed state, on the 20 configurations of `benchmarks/collision.py` "
+        "(broad phase, Coal narrow phase, Jacobian rows).\n\n"
+        f"{text}\n\n## Targets (issues 3 and 4), from this run\n\n{checks}\n\n"
+        f"{WHY}\n\n"
+        "Regenerate with:\n\n    .venv/bin/python benchmarks/micro.py\n"
     )
     print(f"wrote {args.out}")
 

@@ -75,6 +75,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from usm_qp.bench import plan, run_bench, write_bench
+
+    out = Path(args.out)
+    check_writable(out)
+    jobs = plan(args.quick, args.scenario or None, args.backend or None)
+    command = "usm-qp bench" + (" --quick" if args.quick else "") + \
+        "".join(f" --scenario {s}" for s in args.scenario) + \
+        "".join(f" --backend {b}" for b in args.backend)
+    rows = run_bench(jobs, workers=args.workers, dask=args.dask)
+    write_bench(rows, out, command)
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"{len(rows)} runs ({failed} failed); wrote {out}/bench.json, bench.md and "
+          f"comparison figures")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``usm-qp`` argument parser with its subcommands."""
     parser = _Parser(prog="usm-qp", description=__doc__)
@@ -95,6 +112,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--resolution", choices=("srmtp", "hqp", "weighted"),
                      help="task-stack resolution (for task-stack scenarios)")
     run.set_defaults(func=_cmd_run)
+    bench = sub.add_parser("bench", help="scenarios x resolutions x allocations x back-ends")
+    bench.add_argument("--quick", action="store_true", help="short runs (a few minutes)")
+    bench.add_argument("--out", default="results/bench", help="output folder")
+    bench.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="local worker processes")
+    bench.add_argument("--dask", metavar="ADDRESS", help="run on a Dask cluster instead")
+    bench.add_argument("--scenario", action="append", default=[],
+                       help="only this scenario (repeatable)")
+    bench.add_argument("--backend", action="append", default=[],
+                       help="only this QP back-end (repeatable)")
+    bench.set_defaults(func=_cmd_bench)
     return parser
 
 

@@ -92,14 +92,20 @@ def _single(name: str, rows: TaskRows, nv: int) -> LevelRows:
     """A one-task level without copies."""
     if rows.nv != nv:
         raise TaskError(f"task {rows.name!r}: J has {rows.nv} columns, expected nv = {nv}")
-    m = rows.dim
+    m = rows.J.shape[0]
     e0, e1, i0, everything, yes, no = _constants(m, nv)
-    sl = {rows.name: slice(0, m)}
+    level = object.__new__(LevelRows)  # the fields of LevelRows, without __init__'s checks
     if rows.kind is TaskKind.EQUALITY:
-        return LevelRows(name, rows.J, rows.lower, rows.upper, yes, sl, (rows,),
-                         rows.J, rows.lower, e0, e1, e1, everything, i0)
-    return LevelRows(name, rows.J, rows.lower, rows.upper, no, sl, (rows,),
-                     e0, e1, rows.J, rows.lower, rows.upper, i0, everything)
+        level.__dict__.update(name=name, J=rows.J, lower=rows.lower, upper=rows.upper,
+                              equality=yes, slices={rows.name: slice(0, m)}, tasks=(rows,),
+                              J_eq=rows.J, v_eq=rows.lower, J_in=e0, l_in=e1, u_in=e1,
+                              eq_index=everything, in_index=i0)
+    else:
+        level.__dict__.update(name=name, J=rows.J, lower=rows.lower, upper=rows.upper,
+                              equality=no, slices={rows.name: slice(0, m)}, tasks=(rows,),
+                              J_eq=e0, v_eq=e1, J_in=rows.J, l_in=rows.lower,
+                              u_in=rows.upper, eq_index=i0, in_index=everything)
+    return level
 
 
 def _stack_rows(name: str, parts: list[TaskRows], nv: int) -> LevelRows:

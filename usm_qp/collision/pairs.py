@@ -5,10 +5,17 @@ Every (robot collider, obstacle geom) pair is a Pinocchio collision pair, so one
 activated (``GeometryData.setActiveCollisionPairs`` from a numpy mask), in C++.
 Placements, centres and results are read through live references (eigenpy returns
 internal references; ``updateGeometryPlacements`` / ``computeDistances`` refresh them in
-place), so a tick costs no Python call per collider beyond reading each active result.
+place). Pinocchio keeps the distance results in one contiguous ``std::vector``, so the
+workspace also maps them as one read-only numpy array of rows ``[min_distance, normal,
+nearest point 1]`` (:func:`_struct_rows`): a tick then reads every active result with
+numpy fancy indexing instead of one Python call per pair. That map relies on the memory
+layout of ``coal::DistanceResult``; it is verified value by value against Coal's own
+accessors when the workspace is built, and if the check fails the per-pair reads are used.
 """
 
 from __future__ import annotations
+
+import ctypes
 
 import coal
 import numpy as np
@@ -16,6 +23,31 @@ import pinocchio as pin
 
 from usm_qp.collision.robot_geometry import RobotColliders
 from usm_qp.collision.scene import ObstacleGeom
+
+
+def _address(view: np.ndarray) -> int:
+    return view.__array_interface__["data"][0]
+
+
+def _struct_rows(views: list[np.ndarray], offset: int, width: int) -> np.ndarray | None:
+    """A read-only (n, width) float64 map of n equally spaced C++ structs, or None.
+
+    ``views[i]`` is a live eigenpy view into struct i; row i starts ``offset`` doubles
+    from it. None when the structs are not equally spaced (then no map is possible).
+    The memory stays owned by the C++ object: keep it alive as long as the map.
+    """
+    n = len(views)
+    addresses = [_address(v) for v in views]
+    stride = addresses[1] - addresses[0] if n > 1 else 8 * width
+    if stride <= 0 or stride % 8 or any(b - a != stride for a, b in
+                                        zip(addresses, addresses[1:], strict=False)):
+        return None
+    start = addresses[0] + 8 * offset
+    length = stride * (n - 1) + 8 * width
+    flat = np.frombuffer((ctypes.c_char * length).from_address(start), dtype=np.float64)
+    rows = np.lib.stride_tricks.as_strided(flat, shape=(n, width), strides=(stride, 8),
+                                           writeable=False)
+    return rows
 
 
 class PairWorkspace:
@@ -42,6 +74,11 @@ class PairWorkspace:
         self._mask = np.zeros((model.ngeoms, model.ngeoms), dtype=bool)
         self._oMg = self.data.oMg.tolist()  # live references (see module docstring)
         self._centres = [M.translation for M in self._oMg[:k]]
+        robot = colliders.robot  # placements at the model's default data, to check the map
+        pin.updateGeometryPlacements(robot.model, robot.model.createData(), model, self.data)
+        centres = _struct_rows(self._centres, 0, 3)  # live (k, 3) map, if it is exact
+        self._centre_map = centres if centres is not None and np.array_equal(
+            centres, np.array(self._centres)) else None
         self.results = list(self.data.distanceResults)  # live references too
         self._normals = [r.normal for r in self.results]  # views, refreshed in place
         self._geom_tf = [coal.Transform3s(g.placement.rotation, g.placement.translation)
@@ -59,17 +96,43 @@ class PairWorkspace:
             if isinstance(obj.geometry, coal.Sphere)
             for g, geom in enumerate(geoms) if geom.kind == "cylinder"
         }
+        self._epa_pair = np.zeros(len(self.results), dtype=bool)
+        self._epa_pair[list(self.epa)] = True
+        self._rows = self._map_results()
+
+    def _map_results(self) -> np.ndarray | None:
+        """The (pairs, 7) map [min_distance, normal, nearest point 1] of every result.
+
+        The layout is checked on a scratch GeometryData (so that this workspace's results,
+        and their GJK warm starts, are untouched): after a query of every pair, its map
+        must equal Coal's accessors bit for bit. None if it does not (or no map exists).
+        """
+        scratch = pin.GeometryData(self.model)
+        scratch.setActiveCollisionPairs(self.model, np.ones_like(self._mask), True)
+        robot = self.colliders.robot
+        pin.updateGeometryPlacements(robot.model, robot.model.createData(), self.model, scratch)
+        pin.computeDistances(self.model, scratch)
+        results = list(scratch.distanceResults)
+        check = _struct_rows([r.normal for r in results], -1, 7)
+        expected = np.array([[r.min_distance, *r.normal, *r.getNearestPoint1()]
+                             for r in results])
+        if check is None or not np.array_equal(check, expected):
+            return None
+        return _struct_rows(self._normals, -1, 7)
 
     def update(self, state) -> None:
         """World placements of the colliders at ``state`` (one C++ call)."""
         pin.updateGeometryPlacements(state.robot.model, state.data, self.model, self.data)
 
     def centres(self, idx) -> np.ndarray:
-        """(k, 3) world positions of the colliders' placement origins [m]."""
+        """(k, 3) world positions of the colliders' placement origins [m] (for every
+        collider: a live read-only map that the next ``update`` overwrites)."""
+        if self._centre_map is not None:
+            return self._centre_map if len(idx) == self.n_colliders else self._centre_map[idx]
         c = self._centres
         return np.array(c if len(idx) == self.n_colliders else [c[i] for i in idx])
 
-    def compute(self, near: np.ndarray, idx) -> list[int]:
+    def compute(self, near: np.ndarray, idx) -> np.ndarray:
         """Coal distances of the pairs marked in ``near`` (len(idx), G); their indices."""
         k = self.n_colliders
         if len(idx) == k:
@@ -80,9 +143,9 @@ class PairWorkspace:
         self.data.setActiveCollisionPairs(self.model, self._mask, True)
         pin.computeDistances(self.model, self.data)
         if len(idx) == k:  # row-major flat index i * G + g is the pair index
-            return np.flatnonzero(near).tolist()
+            return near.ravel().nonzero()[0]
         rows, cols = np.nonzero(near)
-        return (np.asarray(idx)[rows] * self.n_geoms + cols).tolist()
+        return np.asarray(idx)[rows] * self.n_geoms + cols
 
     def read(self, p: int) -> tuple[float, np.ndarray, np.ndarray]:
         """(d, point_robot, Coal normal robot -> obstacle, a copy) of pair p."""
@@ -92,8 +155,22 @@ class PairWorkspace:
             d, r = self._epa_check(p, d, r)
         return d, r.getNearestPoint1(), r.normal.copy()
 
-    def read_many(self, pairs: list[int], below: float):
-        """The pairs with d < ``below``: (pairs, d (k,), points (k, 3), Coal normals (k, 3))."""
+    def read_many(self, pairs: np.ndarray, below: float):
+        """The pairs with d < ``below``: (pairs (k,) int array, d (k,), points (k, 3), Coal
+        normals (k, 3)), from the result map when there is one."""
+        if self._rows is None:
+            return self._read_each(pairs.tolist(), below)
+        rows = self._rows[pairs]  # (k, 7) copy: [d, normal, point 1]
+        d = rows[:, 0]
+        if (d < 0.0).any() and self._epa_pair[pairs[d < 0.0]].any():
+            return self._read_each(pairs.tolist(), below)  # a CAP in a cylinder: _epa_check
+        keep = d < below
+        if not keep.all():
+            pairs, rows = pairs[keep], rows[keep]
+        return pairs, rows[:, 0], rows[:, 4:7], rows[:, 1:4]
+
+    def _read_each(self, pairs: list[int], below: float):
+        """read_many with one Python call per pair (and the EPA check of CAPs in cylinders)."""
         results = self.results
         d = [results[p].min_distance for p in pairs]
         keep = [k for k, dk in enumerate(d) if dk < below]
@@ -102,11 +179,12 @@ class PairWorkspace:
             rows = [self.read(pairs[k]) for k in keep]
             kept = [pairs[k] for k in keep]
             sel = [k for k, r in enumerate(rows) if r[0] < below]
-            return ([kept[k] for k in sel], np.array([rows[k][0] for k in sel]),
+            return (np.array([kept[k] for k in sel], dtype=np.intp),
+                    np.array([rows[k][0] for k in sel]),
                     np.array([rows[k][1] for k in sel]).reshape(-1, 3),
                     np.array([rows[k][2] for k in sel]).reshape(-1, 3))
         kept = [pairs[k] for k in keep]
-        return (kept, np.array([d[k] for k in keep]),
+        return (np.array(kept, dtype=np.intp), np.array([d[k] for k in keep]),
                 np.array([results[p].getNearestPoint1() for p in kept]).reshape(-1, 3),
                 np.array([self._normals[p] for p in kept]).reshape(-1, 3))
 

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
     from usm_qp.kinematics import KinematicState, Robot
 
 _UP = np.array([0.0, 0.0, 1.0])
+_ONES3 = np.ones(3)
 _LEVI_CIVITA = np.zeros((3, 3, 3))
 _LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
 _LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
@@ -104,6 +105,8 @@ class World:
         self.obstacle_names = [o.name for o in self.obstacles]
         self._geoms = [g for o in self.obstacles for g in o.geoms]
         self._owner = [i for i, o in enumerate(self.obstacles) for _ in o.geoms]
+        self._owner_array = np.array(self._owner, dtype=np.intp)
+        self._obstacle_names = np.array(self.obstacle_names, dtype=object)
         lower = np.array([g.aabb_lower for g in self._geoms])  # (G, 3) world AABBs
         upper = np.array([g.aabb_upper for g in self._geoms])
         self._box_centre, self._box_half = (lower + upper) / 2, (upper - lower) / 2
@@ -123,6 +126,7 @@ class World:
             self._pairs = PairWorkspace(rc, self._geoms, self.tolerance)
             self._rc, self._robot = rc, robot
             self._all = list(range(len(rc.names)))
+            self._collider_names = np.array(rc.names, dtype=object)
             self._reach_key = None
         return self._rc
 
@@ -143,7 +147,7 @@ class World:
         """Signed distance from robot geometry ``name`` to the nearest obstacle."""
         i = self.colliders(state.robot).collider_index(name)
         self._pairs.update(state)
-        pairs = self._pairs.compute(np.ones((1, len(self._geoms)), dtype=bool), [i])
+        pairs = self._pairs.compute(np.ones((1, len(self._geoms)), dtype=bool), [i]).tolist()
         d, p_r, coal_normal, p = min((self._pairs.read(p) + (p,) for p in pairs),
                                      key=lambda r: r[0])
         g = p % len(self._geoms)
@@ -153,7 +157,7 @@ class World:
 
     def _normals(self, d, P, N, geoms) -> np.ndarray:
         """Unit normals (k, 3) from Coal's (negated); zero or NaN ones fall back."""
-        nn = np.einsum("kj,kj->k", N, N)
+        nn = (N * N) @ _ONES3
         if nn.size and nn.min() > 0.25:  # the usual case (NaN fails the test too):
             return N  # Coal's normals are unit already
         N = N.copy()
@@ -177,24 +181,22 @@ class World:
         self._pairs.update(state)
         pairs = self._pairs.compute(self._near(idx, influence), idx)
         pairs, d, P, N = self._pairs.read_many(pairs, influence)
-        if not pairs:
+        if not len(pairs):
             z3 = np.zeros((0, 3))
             return Distances((), (), d, z3, z3, z3, np.zeros((0, state.robot.nv)))
-        G = len(self._geoms)
-        collider = [p // G for p in pairs]
-        geom = [p % G for p in pairs]
-        owner = [self._owner[g] for g in geom]
+        collider, geom = np.divmod(pairs, len(self._geoms))
+        owner = self._owner_array[geom]
         if self._compound:  # keep the nearest geom per (collider, obstacle)
             best: dict[tuple[int, int], int] = {}
-            for k, key in enumerate(zip(collider, owner, strict=True)):
+            for k, key in enumerate(zip(collider.tolist(), owner.tolist(), strict=True)):
                 if key not in best or d[k] < d[best[key]]:
                     best[key] = k
             sel = sorted(best.values())
-            collider, geom, owner = ([x[k] for k in sel] for x in (collider, geom, owner))
+            collider, geom, owner = collider[sel], geom[sel], owner[sel]
             d, P, N = d[sel], P[sel], N[sel]
         N = self._normals(d, P, -N, geom)  # Coal's normal points robot -> obstacle
-        return Distances(tuple(rc.names[i] for i in collider),
-                         tuple(self.obstacle_names[o] for o in owner), d, P,
+        return Distances(tuple(self._collider_names[collider].tolist()),
+                         tuple(self._obstacle_names[owner].tolist()), d, P,
                          P - d[:, None] * N, N, self.jacobian_rows(state, collider, P, N))
 
     def jacobian_rows(self, state: KinematicState, collider_idx: Sequence[int],
@@ -209,11 +211,9 @@ class World:
         if len(collider_idx) == 0:
             return np.zeros((0, state.robot.nv))
         k = len(points)
-        W = np.empty((k, 6))
-        W[:, :3] = normals
         outer = (points[:, :, None] * normals[:, None, :]).reshape(k, 9)
-        W[:, 3:] = outer @ _CROSS  # p x n
-        return (W @ state.data.J) * rc.support_mask.take(np.asarray(collider_idx), axis=0)
+        W = np.concatenate((normals, outer @ _CROSS), axis=1)  # [n, p x n]
+        return (W @ state.data.J) * rc.support_mask[np.asarray(collider_idx)]
 
     def distance_jacobian(self, state: KinematicState, result: Distance) -> np.ndarray:
         """d_dot = n^T J_p(point_robot) zeta as a (nv,) row, for a :class:`Distance`."""

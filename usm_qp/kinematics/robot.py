@@ -198,9 +198,17 @@ class Robot:
             raise ValueError("configuration contains NaN or inf")
         return q
 
-    def state(self, q: np.ndarray) -> KinematicState:
-        """Compute forward kinematics and every joint Jacobian once for configuration q."""
-        return KinematicState(self, q)
+    def state(self, q: np.ndarray, out: KinematicState | None = None) -> KinematicState:
+        """Compute forward kinematics and every joint Jacobian once for configuration q.
+
+        A fresh :class:`KinematicState`, or ``out`` (a state of this robot, e.g. the
+        previous tick's) recomputed in place by :meth:`KinematicState.update`.
+        """
+        if out is None:
+            return KinematicState(self, q)
+        if out.robot is not self:
+            raise ValueError("robot.state(q, out=...): out belongs to another robot")
+        return out.update(q)
 
     # -- one-shot conveniences (each computes a fresh state) ---------------------------
     def placement(self, q: np.ndarray, frame: str) -> np.ndarray:
@@ -220,18 +228,33 @@ class KinematicState:
     """Kinematics of one configuration, computed once (thesis eq. 2.6 and 2.20).
 
     ``q`` is read-only; every placement and Jacobian comes from the same Pinocchio data,
-    so tasks that share a state never recompute forward kinematics.
+    so tasks that share a state never recompute forward kinematics. :meth:`update`
+    recomputes it in place for a new q (no new ``pin.Data`` per tick), bitwise equal to
+    a fresh ``robot.state(q)``. Arrays returned earlier (placements, positions,
+    Jacobians, T(q), the old ``q``) are copies and keep their values; only ``data``
+    itself (and references taken into it) changes.
     """
 
     def __init__(self, robot: Robot, q: np.ndarray):
         self.robot = robot
-        q = robot.check_configuration(q).copy()
-        q.setflags(write=False)
-        self.q = q
         self.data = robot.model.createData()
-        pin.computeJointJacobians(robot.model, self.data, q)
-        pin.updateFramePlacements(robot.model, self.data)
         self._jacobians: dict[tuple[int, str], np.ndarray] = {}
+        self.update(q)
+
+    def update(self, q: np.ndarray) -> KinematicState:
+        """Recompute forward kinematics and every joint Jacobian in place at ``q``; self.
+
+        ``q`` is checked and copied (the state's ``q`` is a new read-only array, the
+        caller's array is never kept); the Jacobian cache is cleared.
+        """
+        q = self.robot.check_configuration(q).copy()
+        q.setflags(write=False)
+        model = self.robot.model
+        pin.computeJointJacobians(model, self.data, q)
+        pin.updateFramePlacements(model, self.data)
+        self._jacobians.clear()
+        self.q = q
+        return self
 
     def placement(self, frame: str) -> np.ndarray:
         """4x4 transform T_frame^I (world from frame)."""

@@ -40,6 +40,9 @@ MIN_REGULARISATION = 1e-10  # mu used when damping == 0 (relative to 1 + ||J_E Z
 FEASIBILITY_TOL = 1e-9  # a least-squares candidate this close to feasible skips the QP
 
 
+SMALL = 32  # up to this many rows, bound checks loop over Python floats (cheaper than numpy)
+
+
 class _Kept:
     """Higher levels' inequality rows at their optimal slack: l <= C zeta <= u."""
 
@@ -58,18 +61,31 @@ class _Kept:
         else:
             self.C, self.l, self.u = J_in, lower, upper
         self.n = self.C.shape[0]
-        self._l_tol, self._u_tol = self.l - FEASIBILITY_TOL, self.u + FEASIBILITY_TOL
+        self._bounds = _Bounds(self.l, self.u)
 
     def holds(self, zeta) -> bool:
         """Whether zeta meets every kept row (within FEASIBILITY_TOL)."""
-        if not self.n:
-            return True
-        Cz = self.C @ zeta
-        return bool((Cz <= self._u_tol).all() and (Cz >= self._l_tol).all())
+        return not self.n or self._bounds.holds(self.C @ zeta)
+
+
+class _Bounds:
+    """lower - FEASIBILITY_TOL <= x <= upper + FEASIBILITY_TOL, checked cheaply."""
+
+    def __init__(self, lower, upper):
+        self.lo, self.hi = lower - FEASIBILITY_TOL, upper + FEASIBILITY_TOL
+        self.small = lower.shape[0] <= SMALL
+        if self.small:
+            self.lo, self.hi = self.lo.tolist(), self.hi.tolist()
+
+    def holds(self, x) -> bool:
+        if not self.small:
+            return bool((x <= self.hi).all() and (x >= self.lo).all())
+        return all(lo <= v <= hi for v, lo, hi in zip(x.tolist(), self.lo, self.hi,
+                                                      strict=True))
 
 
 def _within(Jz, lower, upper) -> bool:
-    return bool((Jz <= upper + FEASIBILITY_TOL).all() and (Jz >= lower - FEASIBILITY_TOL).all())
+    return _Bounds(lower, upper).holds(Jz)
 
 
 class HQP(Resolution):
@@ -99,28 +115,31 @@ class HQP(Resolution):
         return ws
 
     def _qp(self, k, A, r, J_in, l_in, u_in, kept: _Kept, zeta, Z, mu):
-        """The level's QP in x = [z; w]; returns z (or raises QPSolveError)."""
-        nz, p = Z.shape[1], J_in.shape[0]
+        """The level's QP in x = [z; w]; returns z (or raises QPSolveError).
+
+        ``Z`` None stands for the identity (nothing fixed yet: z is zeta's increment).
+        """
+        nz, p = A.shape[1], J_in.shape[0]
+        CZ = kept.C @ zeta
+        kept_C = kept.C if Z is None else kept.C @ Z
+        kept_l, kept_u = np.minimum(kept.l - CZ, 0.0), np.maximum(kept.u - CZ, 0.0)
         if p == 0:  # only the kept rows: no slack variables
             H = A.T @ A
             H.flat[:: nz + 1] += mu
-            CZ = kept.C @ zeta
-            x = self._workspace(k).solve(H, -(A.T @ r), kept.C @ Z,
-                                         np.minimum(kept.l - CZ, 0.0),
-                                         np.maximum(kept.u - CZ, 0.0))
+            x = self._workspace(k).solve(H, -(A.T @ r), kept_C, kept_l, kept_u)
             self.qp_count += 1
             return x
         H = np.zeros((nz + p, nz + p))
         H[:nz, :nz] = A.T @ A
         H.flat[:: nz + p + 1] += np.concatenate([np.full(nz, mu), np.ones(p)])
         c = np.concatenate([-A.T @ r, np.zeros(p)])
-        Jz, CZ = J_in @ zeta, kept.C @ zeta
+        Jz = J_in @ zeta
         C = np.zeros((p + kept.C.shape[0], nz + p))
-        C[:p, :nz] = J_in @ Z
+        C[:p, :nz] = J_in if Z is None else J_in @ Z
         C[:p, nz:] = -np.eye(p)
-        C[p:, :nz] = kept.C @ Z
-        lower = np.concatenate([l_in - Jz, np.minimum(kept.l - CZ, 0.0)])  # z = 0 feasible
-        upper = np.concatenate([u_in - Jz, np.maximum(kept.u - CZ, 0.0)])
+        C[p:, :nz] = kept_C
+        lower = np.concatenate([l_in - Jz, kept_l])  # z = 0 feasible
+        upper = np.concatenate([u_in - Jz, kept_u])
         x = self._workspace(k).solve(H, c, C, lower, upper)
         self.qp_count += 1
         return x[:nz]
@@ -133,7 +152,7 @@ class HQP(Resolution):
         if J_eq.shape[0] and nz:
             A = J_eq if Z is None else J_eq @ Z
             r = level.v_eq - J_eq @ zeta
-            z, basis, rank = lstsq_and_null(A, r, self.damping)
+            z, basis, rank = lstsq_and_null(A, r, self.damping, null=not last)
             cand = zeta + (z if Z is None else Z @ z)
         else:
             A, r, cand = np.zeros((0, nz)), np.zeros(0), zeta
@@ -141,10 +160,10 @@ class HQP(Resolution):
         if nz and (has_in or kept.n) and not (
             (not has_in or _within(J_in @ cand, l_in, u_in)) and kept.holds(cand)
         ):
-            mu = self.damping**2 or MIN_REGULARISATION * (1.0 + float(np.sum(A * A)))
-            Zm = np.eye(nz) if Z is None else Z
+            mu = self.damping**2 or MIN_REGULARISATION * (1.0 + float(np.vdot(A, A)))
             try:
-                cand = zeta + Zm @ self._qp(k, A, r, J_in, l_in, u_in, kept, zeta, Zm, mu)
+                z = self._qp(k, A, r, J_in, l_in, u_in, kept, zeta, Z, mu)
+                cand = zeta + (z if Z is None else Z @ z)
             except QPSolveError:
                 cand, failed = zeta, True
         if basis is not None and not last:

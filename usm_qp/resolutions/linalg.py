@@ -6,10 +6,20 @@ call LAPACK's dgesdd / dposv directly and fall back to numpy if LAPACK reports a
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.linalg import lapack
 
 RANK_TOL = 1e-9  # singular values below RANK_TOL * max(1, sigma_max) count as zero
+
+
+@lru_cache(maxsize=256)
+def scaled_eye(m: int, scale: float) -> np.ndarray:
+    """scale * I_m, read-only and shared (no allocation on the hot path)."""
+    eye = scale * np.eye(m)
+    eye.setflags(write=False)
+    return eye
 
 
 def svd(A: np.ndarray, full: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -31,7 +41,7 @@ def rank_of(s: np.ndarray) -> int:
     if not s.size:
         return 0
     s0 = s[0]
-    return int((s > RANK_TOL * (s0 if s0 > 1.0 else 1.0)).sum())
+    return int(np.count_nonzero(s > RANK_TOL * (s0 if s0 > 1.0 else 1.0)))
 
 
 def damped_pinv_apply(J: np.ndarray, v: np.ndarray, damping: float) -> np.ndarray:
@@ -45,7 +55,7 @@ def damped_pinv_apply(J: np.ndarray, v: np.ndarray, damping: float) -> np.ndarra
         return np.zeros(J.shape[1])
     if damping > 0.0:
         M = J @ J.T
-        M.flat[:: m + 1] += damping**2
+        M += scaled_eye(m, damping**2)
         _, y, info = lapack.dposv(M, v)
         if info != 0:
             y = np.linalg.solve(M, v)
@@ -55,20 +65,21 @@ def damped_pinv_apply(J: np.ndarray, v: np.ndarray, damping: float) -> np.ndarra
     return Vt[:k].T @ ((U[:, :k].T @ v) / s[:k])
 
 
-def lstsq_and_null(A: np.ndarray, r: np.ndarray, damping: float):
+def lstsq_and_null(A: np.ndarray, r: np.ndarray, damping: float, null: bool = True):
     """One SVD of A: the (damped) least-squares z, a basis of null(A), and rank(A).
 
     z = argmin ||A z - r||^2 + damping^2 ||z||^2 (the minimum-norm solution when
-    damping = 0); the null-space basis uses the exact rank.
+    damping = 0); the null-space basis uses the exact rank. ``null=False`` skips the
+    basis (returned as None; a thin SVD suffices, e.g. for the last level of a stack).
     """
     m, n = A.shape
     if m == 0:
-        return np.zeros(n), np.eye(n), 0
-    U, s, Vt = svd(A, full=True)
+        return np.zeros(n), (np.eye(n) if null else None), 0
+    U, s, Vt = svd(A, full=null)
     k = rank_of(s)
     Ur = U[:, :k].T @ r
     coef = s[:k] / (s[:k] ** 2 + damping**2) if damping > 0.0 else 1.0 / s[:k]
-    return Vt[:k].T @ (coef * Ur), Vt[k:].T, k
+    return Vt[:k].T @ (coef * Ur), (Vt[k:].T if null else None), k
 
 
 def null_space(A: np.ndarray) -> tuple[np.ndarray, int]:

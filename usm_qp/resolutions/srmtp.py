@@ -46,74 +46,99 @@ class SRMTP(Resolution):
         self.damping = damping
         self.activation_tol = activation_tol
 
-    def _rows(self, level: LevelRows, active: dict[int, float]):
+    def _rows(self, level: LevelRows, active: dict[int, float] | None):
         """The level's equality rows plus its active inequality rows (at their bound)."""
         if not active:
             return level.J_eq, level.v_eq
         idx = sorted(active)
+        if not level.J_eq.shape[0]:
+            return level.J_in[idx], np.array([active[i] for i in idx])
         return (np.vstack([level.J_eq, level.J_in[idx]]),
                 np.concatenate([level.v_eq, [active[i] for i in idx]]))
 
-    def _level(self, J, term, zeta, Z, last: bool):
-        """One eq. 3.5 term N J^+ v (N = Z Z^T, Z None = identity) and the next Z."""
-        if Z is None:
-            zeta, JZ = zeta + term, J
-        else:
-            zeta, JZ = zeta + Z @ (Z.T @ term), J @ Z
-        if last or JZ.shape[1] == 0:
-            return zeta, Z, rank_of(svd_values(JZ)) if JZ.size else 0
-        basis, rank = null_space(JZ)
-        return zeta, basis if Z is None else Z @ basis, rank
+    def _violations(self, level: LevelRows, active: dict[int, float] | None, zeta,
+                    bounds: tuple[list[float], list[float]]) -> dict[int, float]:
+        """Inactive inequality rows of ``level`` violated at zeta, with their bound.
 
-    def _violations(self, level: LevelRows, active: dict[int, float], zeta) -> dict[int, float]:
-        if not level.in_index.size:
-            return {}
-        Jz = level.J_in @ zeta
-        tol = self.activation_tol
+        ``bounds`` are the level's (l_in - activation_tol, u_in + activation_tol) as lists
+        (the rows are few: a Python loop beats numpy's per-call cost).
+        """
         new = {}
-        for i in np.flatnonzero((Jz > level.u_in + tol) | (Jz < level.l_in - tol)).tolist():
-            if i not in active:
-                new[i] = float(level.u_in[i] if Jz[i] > level.u_in[i] else level.l_in[i])
+        for i, (x, lo, hi) in enumerate(zip((level.J_in @ zeta).tolist(), *bounds,
+                                            strict=True)):
+            if (x > hi or x < lo) and (not active or i not in active):
+                new[i] = float(level.u_in[i] if x > hi else level.l_in[i])
         return new
 
-    def _activate(self, levels, active, upto: int, zeta) -> int | None:
-        """Activate violated rows of the highest level <= upto; its index, or None."""
-        for k in range(upto + 1):
-            if levels[k].in_index.size:
-                new = self._violations(levels[k], active[k], zeta)
-                if new:
-                    active[k].update(new)
-                    return k
+    def _activate(self, levels, checked, active, bounds, k: int, zeta) -> int | None:
+        """Eq. 4.19 at velocity level: activate the violated rows of the highest level
+        <= k that has any (``checked``: the levels with inequality rows); its index."""
+        for j in checked:
+            if j > k:
+                return None
+            new = self._violations(levels[j], active[j], zeta, bounds[j])
+            if new:
+                if active[j] is None:
+                    active[j] = {}
+                active[j].update(new)
+                return j
         return None
 
+    @staticmethod
+    def _next_basis(J, Z, last: bool):
+        """Z_k from Z_(k-1) (None = identity) and the level's rows: (Z, rank, JZ).
+
+        The last level needs no basis; its rank (a diagnostic) is left to the reports
+        (rank -1, with JZ returned for them).
+        """
+        JZ = J if Z is None else J @ Z
+        if last or not JZ.shape[1]:
+            return Z, -1, JZ
+        basis, rank = null_space(JZ)
+        return (basis if Z is None else Z @ basis), rank, None
+
     def _solve(self, levels: list[LevelRows]):
-        n_levels = len(levels)
-        active: list[dict[int, float]] = [{} for _ in levels]
+        n_levels, perf, tol = len(levels), time.perf_counter, self.activation_tol
+        checked = [k for k, lv in enumerate(levels) if lv.in_index.size]  # levels with rows
+        bounds = {k: ((levels[k].l_in - tol).tolist(), (levels[k].u_in + tol).tolist())
+                  for k in checked}
+        active: list[dict[int, float] | None] = [None] * n_levels
         terms: list = [None] * n_levels  # J_k^+ v_k: depends on level k's own rows only
-        prefix = [(np.zeros(levels[0].nv), None)]  # (zeta, Z) before each level
-        ranks, times = [0] * n_levels, [0.0] * n_levels
+        zetas, Zs = [np.zeros(levels[0].nv)], [None]  # zeta and Z before each level
+        ranks, times, lazy = [0] * n_levels, [0.0] * n_levels, {}
         k, passes = 0, 1
         while k < n_levels:
-            t0 = time.perf_counter()
-            zeta, Z = prefix[k]
+            t0 = perf()
+            zeta, Z = zetas[k], Zs[k]
             J, v = self._rows(levels[k], active[k])
             if J.shape[0]:
                 if terms[k] is None:
                     terms[k] = damped_pinv_apply(J, v, self.damping)
-                zeta, Z, ranks[k] = self._level(J, terms[k], zeta, Z, k == n_levels - 1)
-            del prefix[k + 1:]
-            prefix.append((zeta, Z))
-            times[k] += time.perf_counter() - t0
-            hit = self._activate(levels, active, k, zeta)  # eq. 4.19 at velocity level
-            if hit is None:
-                k += 1
-            else:
+                # eq. 3.5's term N J^+ v with N = Z Z^T (Z None = identity)
+                zeta = zeta + terms[k] if Z is None else zeta + Z @ (Z.T @ terms[k])
+            times[k] += perf() - t0
+            hit = self._activate(levels, checked, active, bounds, k, zeta)
+            del zetas[k + 1:], Zs[k + 1:]
+            if hit is not None:  # recompute from level `hit` down (this basis is not needed)
                 terms[hit], k, passes = None, hit, passes + 1
-        zeta = prefix[n_levels][0]
+                del zetas[k + 1:], Zs[k + 1:]  # keep the prefix above level `hit`
+                continue
+            t0 = perf()
+            if J.shape[0]:
+                Z, ranks[k], lazy[k] = self._next_basis(J, Z, k == n_levels - 1)
+            zetas.append(zeta)
+            Zs.append(Z)
+            times[k] += perf() - t0
+            k += 1
+        zeta = zetas[n_levels]
 
         def reports():
-            return [self._report(lv, zeta, ranks[k], times[k],
-                                 active=lv.in_index[sorted(active[k])].tolist())
-                    for k, lv in enumerate(levels)]
+            return [self._report(lv, zeta, ranks[j] if ranks[j] >= 0 else _rank(lazy[j]),
+                                 times[j], active=lv.in_index[sorted(active[j] or ())].tolist())
+                    for j, lv in enumerate(levels)]
 
         return zeta, reports, {"passes": passes}
+
+
+def _rank(A: np.ndarray) -> int:
+    return rank_of(svd_values(A)) if A.size else 0

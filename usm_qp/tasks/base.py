@@ -101,9 +101,8 @@ class TaskRows:
         no NaN bound (e.g. a Jacobian from Pinocchio and targets checked when set).
         """
         rows = object.__new__(cls)
-        for key, value in (("name", name), ("J", J), ("lower", lower), ("upper", upper),
-                           ("kind", kind), ("info", {} if info is None else info)):
-            object.__setattr__(rows, key, value)
+        rows.__dict__.update(name=name, J=J, lower=lower, upper=upper, kind=kind,
+                             info={} if info is None else info)  # frozen: bypass __setattr__
         return rows
 
     @classmethod
