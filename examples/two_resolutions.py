@@ -32,13 +32,22 @@ def main() -> None:
         JointPosture(robot, gain=0.1),
     ])
 
-    for resolution in (SRMTP(damping=1e-3), HQP(solver="daqp")):
-        sol = resolution.solve(stack, state)
+    solutions = {}
+    for resolution in (SRMTP(damping=0.0), HQP(solver="daqp")):
+        sol = solutions[resolution.name] = resolution.solve(stack, state)
         print(f"{sol.resolution}: |zeta| = {np.linalg.norm(sol.zeta):.4f}, "
               f"solve {1e6 * sol.time_s:.0f} us")
         for level in sol.levels:
             print(f"  {level.name:34s} residual {level.residual:.2e}  rank {level.rank}  "
                   f"active {list(level.active)}  {level.status}")
+    # what the two resolutions promise: the top levels are met by both, and the HQP's
+    # residuals are lexicographically no worse than eq. 3.5's
+    srmtp, hqp = solutions["srmtp"].residuals, solutions["hqp"].residuals
+    assert srmtp[0] < 1e-6 and hqp[0] < 1e-6, (srmtp, hqp)
+    first_difference = next((k for k in range(len(hqp)) if abs(hqp[k] - srmtp[k]) > 1e-6),
+                            None)
+    assert first_difference is None or hqp[first_difference] < srmtp[first_difference]
+    print("checked: top level met by both; HQP lexicographically no worse than SRMTP")
 
 
 if __name__ == "__main__":

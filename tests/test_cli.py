@@ -158,3 +158,20 @@ def test_output_path_that_is_a_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "not a folder" in err
     assert blocker.read_text() == "x"  # nothing lost
+
+
+def test_scenario_reference_is_current():
+    from usm_qp.paths import PROJECT_ROOT
+    from usm_qp.scenarios.config import schema_markdown
+
+    committed = (PROJECT_ROOT / "docs" / "scenario_reference.md").read_text()
+    assert committed == schema_markdown(), "run: python -m usm_qp.scenarios.reference"
+
+
+def test_every_shipped_scenario_validates():
+    from usm_qp.scenarios import load_scenario
+
+    files = sorted(TASKS_DIR.glob("*.toml"))
+    assert len(files) >= 14
+    for path in files:
+        assert load_scenario(path).name == path.stem

@@ -10,7 +10,9 @@ Combinations per task-stack scenario, for every installed back-end b: SRMTP with
 damped-pseudoinverse allocation (no QP at all) and with the QP allocation on b; the HQP
 on b and the weighted single QP on b, each with both allocations (the QP allocation then
 also on b). Station keeping has no task stack: allocation x back-end only.
-``--quick`` shortens the runs (``QUICK``) so the whole table takes a few minutes.
+``--quick`` shortens the runs (``QUICK``) and keeps every back-end for the HQP but only
+daqp (or the first) for SRMTP's allocation and the weighted QP, so the table takes a few
+minutes.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -58,8 +61,20 @@ def _has_stack(scenario: str) -> bool:
 
 
 def plan(quick: bool, scenarios: Iterable[str] | None = None,
-         backends: Iterable[str] | None = None) -> list[BenchJob]:
-    """Every combination to run (see the module docstring)."""
+         backends: Iterable[str] | None = None, resolutions: Iterable[str] | None = None,
+         allocations: Iterable[str] | None = None) -> list[BenchJob]:
+    """Every combination to run (see the module docstring), optionally filtered."""
+    jobs = _combinations(quick, scenarios, backends)
+    for value, attr in ((resolutions, "resolution"), (allocations, "allocation")):
+        if value:
+            keep = set(value)
+            jobs = [j for j in jobs if getattr(j, attr) in keep or getattr(j, attr) == "-"]
+    if not jobs:
+        raise UsmQpError("bench: the filters leave no run")
+    return jobs
+
+
+def _combinations(quick: bool, scenarios, backends) -> list[BenchJob]:
     names = list(scenarios) if scenarios else list(QUICK if quick else FULL)
     backends = list(backends) if backends else available_solvers()
     jobs = []
@@ -71,10 +86,12 @@ def plan(quick: bool, scenarios: Iterable[str] | None = None,
             jobs.append(BenchJob(name, "-", "pinv", "-", duration))
             jobs += [BenchJob(name, "-", "qp", b, duration) for b in backends]
             continue
+        # --quick: every back-end for the HQP, the first one only for the others
+        others = ([b for b in backends if b == "daqp"] or backends[:1]) if quick else backends
         jobs.append(BenchJob(name, "srmtp", "pinv", "-", duration))
-        jobs += [BenchJob(name, "srmtp", "qp", b, duration) for b in backends]
-        for resolution in ("hqp", "weighted"):
-            for b in backends:
+        jobs += [BenchJob(name, "srmtp", "qp", b, duration) for b in others]
+        for resolution, names in (("hqp", backends), ("weighted", others)):
+            for b in names:
                 jobs += [BenchJob(name, resolution, a, b, duration) for a in ("pinv", "qp")]
     return jobs
 
@@ -114,7 +131,8 @@ def run_job(job: BenchJob) -> dict:
         overrides["resolution"] = job.resolution
     try:
         scenario = load_scenario(TASKS_DIR / f"{job.scenario}.toml", **overrides)
-        with _quiet_stdout():  # some back-ends (OSQP's polishing) print from C
+        with _quiet_stdout(), warnings.catch_warnings():  # back-ends' own chatter
+            warnings.simplefilter("ignore")
             result = run_scenario(scenario)
     except UsmQpError as e:
         return row | {"status": f"failed: {e}", "wall_s": time.perf_counter() - start}

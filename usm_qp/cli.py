@@ -80,10 +80,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     check_writable(out)
-    jobs = plan(args.quick, args.scenario or None, args.backend or None)
-    command = "usm-qp bench" + (" --quick" if args.quick else "") + \
-        "".join(f" --scenario {s}" for s in args.scenario) + \
-        "".join(f" --backend {b}" for b in args.backend)
+    jobs = plan(args.quick, args.scenario, args.backend, args.resolution, args.allocation)
+    command = "usm-qp bench" + (" --quick" if args.quick else "") + "".join(
+        f" --{flag} {value}" for flag in ("scenario", "backend", "resolution", "allocation")
+        for value in getattr(args, flag)) + f" --out {args.out}"
     rows = run_bench(jobs, workers=args.workers, dask=args.dask)
     write_bench(rows, out, command)
     failed = sum(r["status"] != "ok" for r in rows)
@@ -122,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="only this scenario (repeatable)")
     bench.add_argument("--backend", action="append", default=[],
                        help="only this QP back-end (repeatable)")
+    bench.add_argument("--resolution", action="append", default=[],
+                       choices=("srmtp", "hqp", "weighted"), help="only this resolution")
+    bench.add_argument("--allocation", action="append", default=[], choices=("pinv", "qp"),
+                       help="only this allocation")
     bench.set_defaults(func=_cmd_bench)
     return parser
 

@@ -79,13 +79,14 @@ class StationKeeping:
         self._base_in_root = pin.SE3(base_frame.placement)
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._V_r_prev: np.ndarray | None = None
+        self._state = None  # one KinematicState, updated in place each tick
 
     def _kinematics(self, q) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
         """T(q), M11(q) and the base placement, reusing T and M11 within ``reuse_tol``."""
         cache = self._cache
         if cache is not None and np.max(np.abs(q[7:] - cache[0])) <= self.reuse_tol:
             return cache[1], cache[2], pin.XYZQUATToSE3(q[:7]) * self._base_in_root
-        state = self.robot.state(q)
+        state = self._state = self.robot.state(q, out=self._state)
         T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
         T.setflags(write=False)  # read-only: the allocator may keep its factorisation
         self._cache = (np.array(q[7:]), T, M11)

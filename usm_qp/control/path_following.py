@@ -74,6 +74,7 @@ class PathFollowing:
         self.inertia = BaseInertia(robot)
         self.joint_ref = np.zeros(robot.n_joints)
         self.last_guidance = None
+        self._state = None  # one KinematicState, updated in place each tick
         self.stop_at_end = stop_at_end
         self.done = False  # read by the closed loop: the last waypoint has been passed
         if configuration is not None:
@@ -103,7 +104,7 @@ class PathFollowing:
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         t0 = time.perf_counter()
-        state = self.robot.state(q)
+        state = self._state = self.robot.state(q, out=self._state)
         T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
         t1 = time.perf_counter()
         g = self.guidance.update(state.position("base"), state.rotation("base"))

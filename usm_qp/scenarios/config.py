@@ -448,7 +448,8 @@ def schema_markdown() -> str:
     defs = schema.get("$defs", {})
     lines = ["# Scenario file reference", "",
              "Generated from the schema in `usm_qp/scenarios/config.py` by "
-             "`python -m usm_qp.scenarios.config > docs/scenario_reference.md`.", ""]
+             "`python -m usm_qp.scenarios.reference > docs/scenario_reference.md`; "
+             "a test keeps it current.", ""]
 
     def table(name: str, node: dict, prefix: str) -> None:
         lines.extend([f"## `{prefix or 'top level'}`", "", node.get("description", ""), "",
@@ -462,8 +463,8 @@ def schema_markdown() -> str:
                 subtables.append((key, defs[ref.split("/")[-1]]))
                 continue
             kind = prop.get("type", "")
-            default = json.dumps(prop.get("default", "required"))
-            lines.append(f"| `{key}` | {kind} | `{default}` | {prop.get('description', '')} |")
+            default = f"`{json.dumps(prop['default'])}`" if "default" in prop else "required"
+            lines.append(f"| `{key}` | {kind} | {default} | {prop.get('description', '')} |")
         lines.append("")
         for key, sub in subtables:
             table(key, sub, f"{prefix}.{key}" if prefix else key)
@@ -471,6 +472,3 @@ def schema_markdown() -> str:
     table("Scenario", schema, "")
     return "\n".join(lines) + "\n"
 
-
-if __name__ == "__main__":
-    print(schema_markdown(), end="")
