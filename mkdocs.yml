@@ -4,4 +4,16 @@ strict: true
 nav:
   - Home: index.md
   - Installation: installation.md
+  - Tutorial: tutorial.md
   - The robot: robot.md
+  - Scenarios: scenarios.md
+  - Scenario file reference: scenario_reference.md
+  - Swapping QP back-ends: solvers.md
+  - Hydrodynamics: hydrodynamics.md
+  - Simulation: simulation.md
+  - Collision geometry: collision.md
+  - Benchmarks:
+      - Micro benchmarks: benchmarks.md
+      - Scenario benchmark (quick): bench/bench.md
+  - Reliability: reliability.md
+  - Thesis to code: thesis_map.md

@@ -178,6 +178,9 @@ class World:
         """
         rc = self.colliders(state.robot)
         idx = self._all if names is None else [rc.collider_index(n) for n in names]
+        if not len(idx):  # nothing to query
+            z3 = np.zeros((0, 3))
+            return Distances((), (), np.zeros(0), z3, z3, z3, np.zeros((0, state.robot.nv)))
         self._pairs.update(state)
         pairs = self._pairs.compute(self._near(idx, influence), idx)
         pairs, d, P, N = self._pairs.read_many(pairs, influence)

@@ -55,7 +55,7 @@ class Initial:
 class Simulation:
     """Rates and actuator dynamics."""
 
-    physics_hz: float = F(500.0, "MuJoCo step rate [Hz]", ge=500.0)
+    physics_hz: float = F(500.0, "MuJoCo step rate [Hz]", ge=500.0, le=100_000.0)
     control_hz: float = F(100.0, "controller rate [Hz], at most physics_hz", gt=0.0)
     hydro_hz: float = F(500.0, "rate of the hydrodynamic forces [Hz], at most physics_hz",
                         gt=0.0)
@@ -114,8 +114,8 @@ class Guidance:
     waypoints: tuple[tuple[float, ...], ...] = F((), "rows [x, y, z] [m]")
     spiral_start: tuple[float, ...] = F((), "spiral start [x, y] [m]")
     spiral_z: tuple[float, ...] = F((), "[z_start, z_end] [m]; empty: planar at the start")
-    spiral_waypoints: float = F(30.0, "waypoints sampled on the spiral [-]", ge=3.0)
-    spiral_turns: float = F(0.0, "whole turns added to the spiral [-]", ge=0.0)
+    spiral_waypoints: float = F(30.0, "waypoints sampled on the spiral [-]", ge=3.0, le=10_000)
+    spiral_turns: float = F(0.0, "whole turns added to the spiral [-]", ge=0.0, le=100.0)
     course_depth: float = F(-10.0, "depth of waypoint_course [m]")
     lookahead: float = F(3.0, "look-ahead distance Delta [m]", gt=0.0)
     surge_speed: float = F(0.5, "constant surge reference u_r [m/s]", gt=0.0)
@@ -143,7 +143,8 @@ class Avoidance:
     scene: str = F("", "obstacle scene MJCF (it includes the robot), relative to the project")
     goal: tuple[float, ...] = F((), "end-effector goal [x, y, z] [m]")
     form: str = F("", "tasks (thesis CA tasks) or damper (HQP); empty: by resolution")
-    points: tuple[str, ...] = F(("cap_e", "cap_b", "cap_r"), "protected CAPs (or modules)")
+    points: tuple[str, ...] = F(("cap_e", "cap_b", "cap_r"), "protected CAPs (or modules)",
+                                min_length=1)
     radius: float = F(1.0, "R_o, desired minimum obstacle distance [m]", gt=0.0)
     ca_gain: float = F(1.0, "K_CA [1/s]", ge=0.0)
     directional_gain: float = F(1.0, "K_dir of the directional task [1/s]", ge=0.0)
@@ -187,7 +188,7 @@ class Scenario:
     """One run: robot, duration, initial state, environment, controller, allocation."""
 
     name: str = F(..., "scenario name (the default output folder)")
-    duration_s: float = F(..., "simulated time [s]", gt=0.0)
+    duration_s: float = F(..., "simulated time [s], at most a day", gt=0.0, le=86400.0)
     description: str = F("", "one line")
     robot: str = F("", "robot MJCF, relative to the project; empty: the Eely")
     resolution: str = F("srmtp", "srmtp, hqp or weighted (one QP)")
