@@ -50,10 +50,13 @@ class BenchJob:
     allocation: str  # pinv or qp
     backend: str  # QP back-end used by the resolution and/or allocation, or "-"
     duration_s: float | None = None  # override of the file's duration
+    sets: tuple[str, ...] = ()  # --set style overrides (Monte-Carlo worlds and methods)
+    method: str = ""  # a name for the variant (Monte Carlo: srmtp_tasks, hqp_caps, ...)
 
     @property
     def label(self) -> str:
-        return f"{self.scenario} {self.resolution}/{self.backend} alloc={self.allocation}"
+        return (f"{self.scenario} {self.method or self.resolution}/{self.backend} "
+                f"alloc={self.allocation}")
 
 
 def _has_stack(scenario: str) -> bool:
@@ -99,7 +102,7 @@ def _combinations(quick: bool, scenarios, backends) -> list[BenchJob]:
 def _scenario_metrics(metrics: dict) -> dict:
     keys = ("path_deviation_integral", "steady_state_deviation", "dock_error_m",
             "min_distance", "min_distance_whole_body", "collisions", "goal_reached",
-            "time_to_goal", "position_error_max_m")
+            "time_to_goal", "position_error_max_m", "deadlocks", "solver_fallbacks")
     return {k: metrics[k] for k in keys if k in metrics}
 
 
@@ -130,7 +133,8 @@ def run_job(job: BenchJob) -> dict:
     if job.resolution != "-":
         overrides["resolution"] = job.resolution
     try:
-        scenario = load_scenario(TASKS_DIR / f"{job.scenario}.toml", **overrides)
+        scenario = load_scenario(TASKS_DIR / f"{job.scenario}.toml", sets=job.sets,
+                                 **overrides)
         with _quiet_stdout(), warnings.catch_warnings():  # back-ends' own chatter
             warnings.simplefilter("ignore")
             result = run_scenario(scenario)
@@ -176,7 +180,7 @@ class Progress:
                 self.stream.write("\n")
         else:
             label = BenchJob(**{k: row[k] for k in ("scenario", "resolution", "allocation",
-                                                    "backend", "duration_s")}).label
+                                                    "backend", "duration_s", "method")}).label
             self.stream.write(f"[{self.done}/{self.total}] {label}: {row['status'][:80]} "
                               f"({row['wall_s']:.1f} s)\n")
         self.stream.flush()
@@ -291,8 +295,10 @@ def comparison_figure(rows: list[dict], scenario: str, path: Path) -> Path | Non
     return path
 
 
-def write_bench(rows: list[dict], out: Path, command: str) -> list[Path]:
-    """bench.json, bench.md and one comparison figure per scenario, written atomically."""
+def write_bench(rows: list[dict], out: Path, command: str,
+                world_dir: Path | None = None) -> list[Path]:
+    """bench.json, bench.md and one comparison figure per scenario (or, for a Monte-Carlo
+    run, monte_carlo.json/.md and the generated worlds), written atomically."""
     import shutil
     import tempfile
 
@@ -304,8 +310,15 @@ def write_bench(rows: list[dict], out: Path, command: str) -> list[Path]:
         (tmp / "bench.json").write_text(json.dumps({"command": command, "rows": clean},
                                                    indent=1) + "\n")
         (tmp / "bench.md").write_text(bench_markdown(rows, command))
-        for scenario in dict.fromkeys(r["scenario"] for r in rows):
-            comparison_figure(rows, scenario, tmp / f"comparison_{scenario}.png")
+        if any(r.get("method") for r in rows):
+            summary = monte_carlo_summary(rows)
+            (tmp / "monte_carlo.json").write_text(json.dumps(summary, indent=1) + "\n")
+            (tmp / "monte_carlo.md").write_text(monte_carlo_markdown(summary, command))
+        else:
+            for scenario in dict.fromkeys(r["scenario"] for r in rows):
+                comparison_figure(rows, scenario, tmp / f"comparison_{scenario}.png")
+        if world_dir is not None:
+            shutil.copytree(world_dir, tmp / "worlds")
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)
@@ -313,3 +326,69 @@ def write_bench(rows: list[dict], out: Path, command: str) -> list[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return sorted(out.iterdir())
+
+
+# --- Monte Carlo over seeded cluttered worlds (issue 8) ------------------------------
+MONTE_CARLO_METHODS = {
+    "srmtp_tasks": ("srmtp", ()),
+    "hqp_caps": ("hqp", ("avoidance.whole_body=false",)),
+    "hqp_whole_body": ("hqp", ("avoidance.whole_body=true",)),
+}
+
+
+def plan_monte_carlo(n: int, seed: int, world_dir: Path,
+                     methods: Iterable[str] | None = None) -> list[BenchJob]:
+    """N seeded worlds (written into ``world_dir``) x the Monte-Carlo methods."""
+    from usm_qp.scenarios.worlds import write_field
+
+    if n < 1:
+        raise UsmQpError(f"--monte-carlo needs N >= 1, got {n}")
+    methods = list(methods or MONTE_CARLO_METHODS)
+    jobs = []
+    for k in range(n):
+        world = write_field(Path(world_dir) / f"field_{seed + k}.xml", seed + k)
+        for method in methods:
+            resolution, sets = MONTE_CARLO_METHODS[method]
+            jobs.append(BenchJob("ca_monte_carlo", resolution, "qp", "daqp", None,
+                                 (f'avoidance.scene="{world}"', *sets), method))
+    return jobs
+
+
+def monte_carlo_summary(rows: list[dict]) -> dict[str, dict]:
+    """Per method: runs, success rate, collisions, minimum distances, time to goal."""
+    summary = {}
+    for method in dict.fromkeys(r["method"] for r in rows):
+        ok = [r for r in rows if r["method"] == method and r["status"] == "ok"]
+        m = [r["metrics"] for r in ok]
+        reached = [x for x in m if x.get("goal_reached")]
+        times = [x["time_to_goal"] for x in reached]
+        summary[method] = {
+            "runs": sum(r["method"] == method for r in rows),
+            "failed_runs": sum(r["method"] == method and r["status"] != "ok" for r in rows),
+            "goal_rate": len(reached) / max(len(m), 1),
+            "runs_with_collisions": sum(x.get("collisions", 0) > 0 for x in m),
+            "collision_events": sum(x.get("collisions", 0) for x in m),
+            "min_distance_cap": min((x["min_distance"] for x in m), default=None),
+            "min_distance_whole_body": min((x["min_distance_whole_body"] for x in m),
+                                           default=None),
+            "median_time_to_goal_s": float(np.median(times)) if times else None,
+            "deadlocks": sum(x.get("deadlocks", 0) or 0 for x in m),
+        }
+    return summary
+
+
+def monte_carlo_markdown(summary: dict[str, dict], command: str) -> str:
+    head = ["method", "runs", "goals reached", "runs with collisions", "contact events",
+            "min CAP distance [m]", "min module distance [m]", "median time to goal [s]",
+            "deadlocks", "failed runs"]
+    lines = [f"Generated by `{command}` on {time.strftime('%Y-%m-%d')}; worlds by "
+             "`usm_qp.scenarios.worlds.obstacle_field`.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for method, s in summary.items():
+        lines.append("| " + " | ".join([
+            method, str(s["runs"]), f"{100 * s['goal_rate']:.0f} %",
+            str(s["runs_with_collisions"]), str(s["collision_events"]),
+            _fmt(s["min_distance_cap"]), _fmt(s["min_distance_whole_body"]),
+            _fmt(s["median_time_to_goal_s"]), str(s["deadlocks"]), str(s["failed_runs"]),
+        ]) + " |")
+    return "\n".join(lines) + "\n"

@@ -80,6 +80,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     check_writable(out)
+    if args.monte_carlo is not None:
+        return _monte_carlo(args, out)
     jobs = plan(args.quick, args.scenario, args.backend, args.resolution, args.allocation)
     command = "usm-qp bench" + (" --quick" if args.quick else "") + "".join(
         f" --{flag} {value}" for flag in ("scenario", "backend", "resolution", "allocation")
@@ -89,6 +91,23 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     failed = sum(r["status"] != "ok" for r in rows)
     print(f"{len(rows)} runs ({failed} failed); wrote {out}/bench.json, bench.md and "
           f"comparison figures")
+    return 0
+
+
+def _monte_carlo(args: argparse.Namespace, out: Path) -> int:
+    from usm_qp.bench import monte_carlo_summary, plan_monte_carlo, run_bench, write_bench
+
+    command = f"usm-qp bench --monte-carlo {args.monte_carlo} --seed {args.seed}" + "".join(
+        f" --method {m}" for m in args.method) + f" --out {args.out}"
+    with tempfile.TemporaryDirectory(prefix="usm-qp-worlds-") as world_dir:
+        jobs = plan_monte_carlo(args.monte_carlo, args.seed, Path(world_dir), args.method)
+        rows = run_bench(jobs, workers=args.workers, dask=args.dask)
+        write_bench(rows, out, command, world_dir=Path(world_dir))
+    for method, s in monte_carlo_summary(rows).items():
+        print(f"{method}: goals {100 * s['goal_rate']:.0f} %, runs with collisions "
+              f"{s['runs_with_collisions']}/{s['runs']}, min CAP distance "
+              f"{s['min_distance_cap']}, deadlocks {s['deadlocks']}")
+    print(f"wrote {out}/monte_carlo.md, monte_carlo.json, bench.json, worlds/")
     return 0
 
 
@@ -126,6 +145,12 @@ def build_parser() -> argparse.ArgumentParser:
                        choices=("srmtp", "hqp", "weighted"), help="only this resolution")
     bench.add_argument("--allocation", action="append", default=[], choices=("pinv", "qp"),
                        help="only this allocation")
+    bench.add_argument("--monte-carlo", type=int, metavar="N",
+                       help="N seeded random obstacle worlds instead of the scenarios")
+    bench.add_argument("--seed", type=int, default=0, help="first world's seed")
+    bench.add_argument("--method", action="append", default=[],
+                       choices=("srmtp_tasks", "hqp_caps", "hqp_whole_body"),
+                       help="Monte Carlo: only this method (repeatable)")
     bench.set_defaults(func=_cmd_bench)
     return parser
 
