@@ -34,3 +34,15 @@ def test_video_frames_and_path_overlay(mj_model, tmp_path):
     assert len(frames_a) == len(frames_b) == 6
     assert _red_pixels(frames_a[0]) > 50 > _red_pixels(frames_b[0])
     assert not np.array_equal(frames_a[0], frames_a[-1])  # the robot moved
+
+
+def test_run_with_video_writes_an_mp4_with_one_frame_per_tenth_second(tmp_path):
+    from usm_qp.cli import main
+    from usm_qp.paths import TASKS_DIR
+
+    out = tmp_path / "out"
+    assert main(["run", str(TASKS_DIR / "ca_single_tb.toml"), "--out", str(out), "--video",
+                 "--set", "duration_s=1.0"]) == 0
+    frames = _frames(out / "video.mp4")
+    assert len(frames) == 10  # 1 s at 10 frames per second
+    assert frames[0].shape == (480, 640, 3)
