@@ -6,6 +6,8 @@ import argparse
 import os
 import sys
 import tempfile
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering, before mujoco loads
 from pathlib import Path
 
 from usm_qp.errors import ConfigError, UsmQpError

@@ -55,7 +55,7 @@ def _writer(path: Path, fps: float, size: tuple[int, int]):
 def render_video(mj_model, qpos: np.ndarray, path: Path, *, fps: float = 20.0,
                  width: int = 640, height: int = 480, waypoints: np.ndarray | None = None,
                  captions: Sequence[Sequence[str]] | None = None,
-                 track_body: str = "module_4", distance: float = 7.0) -> Path:
+                 track_body: str = "module_4", distance: float = 9.0) -> Path:
     """Render frames of ``qpos`` (F x nq, MuJoCo order) to ``path`` (.mp4, or .gif fallback).
 
     Returns the path written (the suffix says which format was used).
@@ -71,14 +71,15 @@ def render_video(mj_model, qpos: np.ndarray, path: Path, *, fps: float = 20.0,
     headlight = mj_model.vis.headlight
     saved = (headlight.ambient.copy(), headlight.diffuse.copy())
     headlight.ambient[:], headlight.diffuse[:] = 0.45, 0.7  # brighter than MuJoCo's default
-    camera = mujoco.MjvCamera()
-    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    camera.trackbodyid = mj_model.body(track_body).id
-    camera.distance, camera.elevation, camera.azimuth = distance, -30.0, 135.0
+    camera = mujoco.MjvCamera()  # a free camera re-aimed at the tracked body every frame
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    body = mj_model.body(track_body).id
+    camera.distance, camera.elevation, camera.azimuth = distance, -35.0, 120.0
     frames = []
     for k, qp in enumerate(np.asarray(qpos)):
         data.qpos[:] = qp
         mujoco.mj_kinematics(mj_model, data)
+        camera.lookat[:] = data.xpos[body]
         renderer.update_scene(data, camera)
         if waypoints is not None:
             _add_path(renderer.scene, np.asarray(waypoints, dtype=float))
