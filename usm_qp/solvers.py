@@ -12,6 +12,7 @@ thrust allocator. Names are never picked silently: an unknown or missing back-en
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,6 +31,9 @@ class Backend:
     options: dict = field(default_factory=dict)
     sparse: bool = False  # the back-end wants scipy.sparse CSC matrices
     fallback: dict | None = None  # looser options retried once if the tight ones fail
+    # a custom back-end: function(problem: QPProblem, initvals, **options) -> x, or None
+    # for "no solution"; it may raise (reported as "error"). None: qpsolvers' back-end
+    function: Callable | None = None
 
 
 _TIGHT = {"eps_abs": 1e-10, "eps_rel": 0.0}
@@ -60,13 +64,33 @@ BACKENDS: dict[str, Backend] = {
 
 
 class QPSolveError(UsmQpError, RuntimeError):
-    """A back-end returned no solution (infeasible, unbounded, or it failed)."""
+    """A back-end returned no solution (infeasible, unbounded, or it failed).
+
+    ``reason``: ``"no solution"`` (an answer without a solution) or ``"error"`` (the
+    back-end raised).
+    """
+
+    def __init__(self, message: str, reason: str = "no solution"):
+        super().__init__(message)
+        self.reason = reason
+
+
+def register_backend(name: str, function: Callable, options: dict | None = None) -> Backend:
+    """Register ``function(problem, initvals, **options) -> x | None`` as back-end ``name``.
+
+    It is then chosen by name like any qpsolvers back-end (resolutions, allocator,
+    scenario files). Returns the :class:`Backend`; an existing name is replaced.
+    """
+    if not isinstance(name, str) or not name or not callable(function):
+        raise ValueError("register_backend needs a name and a callable")
+    backend = BACKENDS[name] = Backend(name, "", dict(options or {}), function=function)
+    return backend
 
 
 def available_solvers() -> list[str]:
-    """Registered back-ends that are installed, in registry order."""
+    """Registered back-ends that are installed (or custom functions), in registry order."""
     installed = set(qpsolvers.available_solvers)
-    return [name for name in BACKENDS if name in installed]
+    return [name for name, b in BACKENDS.items() if b.function is not None or name in installed]
 
 
 def get_backend(name: str) -> Backend:
@@ -78,7 +102,7 @@ def get_backend(name: str) -> Backend:
             f"unknown QP solver {name!r}; installed: {installed}; known: "
             f"{', '.join(BACKENDS)} (install one with: pip install qpsolvers[NAME])"
         )
-    if name not in qpsolvers.available_solvers:
+    if backend.function is None and name not in qpsolvers.available_solvers:
         raise SolverNotFound(
             f"QP solver {name!r} is not installed (installed: {installed}); "
             f"install it with: pip install qpsolvers[{backend.extra}]"
@@ -138,6 +162,8 @@ def solve_qp(problem: QPProblem, solver: str, initvals: np.ndarray | None = None
 
 def _solve(problem: QPProblem, backend: Backend, initvals, kwargs: dict) -> np.ndarray:
     solver = backend.name
+    if backend.function is not None:
+        return _solve_custom(problem, backend, initvals, kwargs)
     G, h = _finite_rows(problem.G, problem.h)
     H, A = problem.H, problem.A
     if backend.sparse:
@@ -150,9 +176,22 @@ def _solve(problem: QPProblem, backend: Backend, initvals, kwargs: dict) -> np.n
             solver=backend.name, initvals=initvals, **kwargs,
         )
     except Exception as e:  # back-ends raise their own types on bad problems
-        raise QPSolveError(f"QP solver {solver!r} failed: {e}") from e
+        raise QPSolveError(f"QP solver {solver!r} failed: {e}", reason="error") from e
     if x is None or not np.all(np.isfinite(x)):
         raise QPSolveError(f"QP solver {solver!r} found no solution (infeasible or failed)")
+    return np.asarray(x, dtype=float)
+
+
+def _solve_custom(problem: QPProblem, backend: Backend, initvals, kwargs: dict) -> np.ndarray:
+    """A registered function back-end: its exceptions and None become QPSolveError."""
+    try:
+        x = backend.function(problem, initvals, **kwargs)
+    except QPSolveError:
+        raise
+    except Exception as e:  # a custom back-end may raise anything
+        raise QPSolveError(f"QP solver {backend.name!r} failed: {e}", reason="error") from e
+    if x is None or not np.all(np.isfinite(x)):
+        raise QPSolveError(f"QP solver {backend.name!r} found no solution")
     return np.asarray(x, dtype=float)
 
 
@@ -188,7 +227,13 @@ class QPWorkspace:
               upper: np.ndarray) -> np.ndarray:
         """x, or QPSolveError naming the back-end."""
         if self._native is not None:
-            return self._native(H, c, C, lower, upper)
+            try:
+                return self._native(H, c, C, lower, upper)
+            except QPSolveError:
+                raise
+            except Exception as e:  # the native APIs raise their own types on bad input
+                raise QPSolveError(f"QP solver {self.solver!r} failed: {e}",
+                                   reason="error") from e
         up, lo = np.isfinite(upper), np.isfinite(lower)
         G = np.vstack([C[up], -C[lo]])
         h = np.concatenate([upper[up], -lower[lo]])
@@ -214,8 +259,9 @@ class QPWorkspace:
         b = np.concatenate([-upper[up], lower[lo]])
         try:
             return quadprog.solve_qp(H, -c, Cq, b, 0)[0]
-        except ValueError as e:
-            raise QPSolveError(f"QP solver 'quadprog' failed: {e}") from e
+        except ValueError as e:  # "constraints are inconsistent" or a bad H
+            reason = "no solution" if "inconsistent" in str(e) else "error"
+            raise QPSolveError(f"QP solver 'quadprog' failed: {e}", reason=reason) from e
 
     def _proxqp_fresh(self, H, c, C, lower, upper, eps_abs: float):
         import proxsuite

@@ -22,20 +22,29 @@ this (eq. 3.13). The QP's counterpart is ``min_singular_value`` (sigma_min, [N/N
 force directions, [m] for moment ones): demand components along left singular
 directions of T whose singular value is below it are dropped before the QP (and show in
 the reported wrench error). The default 0 keeps the allocation exact.
+
+Faults (docs/reliability.md). A QP stage that the back-end fails (QPSolveError) degrades
+to pinv + clip, recorded in ``AllocationResult.fallback`` and ``fallbacks``. A failed
+thruster (:meth:`ThrustAllocator.fail_thruster`) is removed from T(q): the healthy
+columns T_h get the demand minus the known wrench of the stuck ones, tau_c - T_s u_s
+(mode "zero": u_s = 0), so a demand that T_h can meet is met exactly, and the failed
+thrusters are never commanded (their entry of u is the force they give: 0 or u_s).
 """
 
 from __future__ import annotations
 
 import time
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
 
 from usm_qp import solvers
 from usm_qp.errors import ConfigError
-from usm_qp.solvers import get_backend
+from usm_qp.solvers import QPSolveError, get_backend
 
 METHODS = ("pinv", "qp")
+FAILURE_MODES = ("zero", "stuck")  # no force / frozen at its last thrust
 _STAGE1_REG = 1e-9  # keeps stage 1 strictly convex (only used for unreachable demands)
 
 
@@ -64,6 +73,7 @@ class AllocationResult:
     saturated: bool  # some |u_j| at its bound (within 1e-6 N)
     time: float  # wall time of the allocation [s]
     used_qp: bool  # False when the fast path (exact pseudoinverse in bounds) sufficed
+    fallback: str | None = None  # "SOLVER: REASON" when a QP failure fell back to pinv + clip
 
 
 class ThrustAllocator:
@@ -101,6 +111,27 @@ class ThrustAllocator:
         self.u_prev: np.ndarray | None = None
         self._box: tuple[np.ndarray, np.ndarray] | None = None
         self._inverses: dict[tuple[int, float], tuple[np.ndarray, np.ndarray]] = {}
+        self.failed: dict[int, float] = {}  # failed thruster (0-based) -> its force [N]
+        self.fallbacks: Counter = Counter()  # "SOLVER: REASON" -> allocations degraded
+        self._fallback: str | None = None
+
+    def fail_thruster(self, index: int, mode: str = "zero", u_stuck: float = 0.0) -> None:
+        """Remove thruster ``index`` (0-based) from the allocation from now on.
+
+        ``mode`` "zero": it gives no force; "stuck": it keeps giving ``u_stuck`` [N],
+        which is subtracted from every demand (the fault is assumed detected at once).
+        """
+        if mode not in FAILURE_MODES:
+            raise ConfigError(f"thruster failure mode must be one of "
+                              f"{', '.join(FAILURE_MODES)}, not {mode!r}")
+        if not (isinstance(index, int | np.integer) and index >= 0 and np.isfinite(u_stuck)):
+            raise ConfigError(f"fail_thruster: need an index >= 0 and a finite force, got "
+                              f"{index!r}, {u_stuck!r}")
+        self.failed[int(index)] = float(u_stuck) if mode == "stuck" else 0.0
+
+    def repair(self) -> None:
+        """Every thruster healthy again."""
+        self.failed.clear()
 
     def reset(self) -> None:
         """Forget the previous thrust (the rate limit's reference)."""
@@ -175,7 +206,12 @@ class ThrustAllocator:
         Wtau = self.weights * tau
         m = T.shape[1]
         P1 = WT.T @ WT + _STAGE1_REG * np.eye(m)
-        u1 = np.clip(solve_qp(P1, -WT.T @ Wtau, lb=lb, ub=ub, solver=self.solver), lb, ub)
+        try:
+            u1 = solve_qp(P1, -WT.T @ Wtau, lb=lb, ub=ub, solver=self.solver)
+        except QPSolveError as e:  # degrade to the thesis' pinv + clip (eq. 3.13)
+            self._fallback = f"{self.solver}: {e.reason}"
+            return np.clip(self.pinv(T, tau), lb, ub), True
+        u1 = np.clip(u1, lb, ub)
         # stage 2: the same wrench (in T's range), least effort
         U, s, _ = np.linalg.svd(T, full_matrices=False)
         A = U[:, s > 1e-9 * max(s[0], 1.0)].T @ T
@@ -198,6 +234,26 @@ class ThrustAllocator:
         weak = U[:, s < self.min_singular_value]
         return tau - weak @ (weak.T @ tau)
 
+    def _allocate(self, T: np.ndarray, tau: np.ndarray, lb, ub) -> tuple[np.ndarray, bool]:
+        if self.method == "pinv":
+            return np.clip(self.pinv(T, tau), lb, ub), False
+        return self._qp(T, self._authority(T, tau), lb, ub)
+
+    def _allocate_failed(self, T: np.ndarray, tau: np.ndarray, lb, ub):
+        """Allocate on the healthy columns, the stuck thrusters' wrench subtracted."""
+        m = T.shape[1]
+        if max(self.failed) >= m:
+            raise ValueError(f"failed thruster {max(self.failed) + 1} of a T with {m} columns")
+        failed = np.zeros(m, dtype=bool)
+        failed[list(self.failed)] = True
+        u = np.zeros(m)
+        u[failed] = [self.failed[j] for j in np.flatnonzero(failed)]
+        healthy = ~failed
+        if healthy.any():
+            u[healthy], used_qp = self._allocate(T[:, healthy], tau - T[:, failed] @ u[failed],
+                                                 lb[healthy], ub[healthy])
+        return u, bool(healthy.any() and used_qp)
+
     def allocate(self, T: np.ndarray, tau: np.ndarray) -> AllocationResult:
         """Thruster forces for the commanded base wrench tau (6,) on T(q) (6 x m)."""
         start = time.perf_counter()
@@ -207,12 +263,15 @@ class ThrustAllocator:
             raise ValueError(f"allocation needs T of shape (6, m) and tau (6,), got "
                              f"{T.shape} and {tau.shape}")
         lb, ub = self._bounds(T.shape[1])
-        if self.method == "pinv":
-            u, used_qp = np.clip(self.pinv(T, tau), lb, ub), False
+        self._fallback = None
+        if self.failed:
+            u, used_qp = self._allocate_failed(T, tau, lb, ub)
         else:
-            u, used_qp = self._qp(T, self._authority(T, tau), lb, ub)
+            u, used_qp = self._allocate(T, tau, lb, ub)
+        if self._fallback is not None:
+            self.fallbacks[self._fallback] += 1
         elapsed = time.perf_counter() - start
         self.u_prev = u
         saturated = bool(np.abs(u).max() >= self.u_max - 1e-6)
         error = float(np.sqrt(((T @ u - tau) ** 2).sum()))
-        return AllocationResult(u, error, saturated, elapsed, used_qp)
+        return AllocationResult(u, error, saturated, elapsed, used_qp, self._fallback)

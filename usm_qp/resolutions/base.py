@@ -1,15 +1,27 @@
-"""What every resolution returns: zeta and per-level diagnostics (STYLE rule 6)."""
+"""What every resolution returns: zeta and per-level diagnostics (STYLE rule 6).
+
+Solver faults (docs/reliability.md): a resolution may carry a fallback chain of other
+resolutions (:meth:`Resolution.set_fallback`). A tick then tries them in order: an
+attempt whose back-end raises :class:`~usm_qp.solvers.QPSolveError` ("error" or "no
+solution") or whose answer takes longer than ``time_budget_s`` ("over budget") is
+recorded and the next one solves the same levels; the last one always answers. The
+result's ``info["fallbacks"]`` lists ``(back-end, reason)`` per rejected attempt and
+``info["solved_by"]`` the one that produced zeta. Without a chain the hot path is the
+plain ``_solve``.
+"""
 
 from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from usm_qp.errors import TaskError
+from usm_qp.solvers import QPSolveError
 from usm_qp.stack import LevelRows, Stack
 
 
@@ -85,6 +97,36 @@ class Resolution(ABC):
 
     name: str = "resolution"
     tol: float = 1e-6  # a level with a larger residual is reported as slacked
+    _chain: tuple = ()  # fallback resolutions, tried in order (set_fallback)
+    time_budget_s: float | None = None  # an answer slower than this is rejected [s]
+    strict: bool = False  # raise QPSolveError instead of reporting a failed level
+
+    @property
+    def label(self) -> str:
+        """The name a fallback record uses: the QP back-end, or the resolution's name."""
+        return getattr(self, "solver", self.name)
+
+    def set_fallback(self, chain, time_budget_s: float | None = None) -> None:
+        """Fall back along ``chain`` (resolutions) on a solver fault or a slow answer.
+
+        Every attempt but the last becomes ``strict`` (a failed QP raises instead of
+        being reported as a ``solver_failed`` level), so that the next one can answer.
+        ``time_budget_s`` [s] (None: no budget) applies to each attempt on its own.
+        """
+        chain = tuple(chain)
+        if time_budget_s is not None and not (np.isfinite(time_budget_s) and time_budget_s > 0):
+            raise TaskError(f"{self.name}: time_budget_s must be > 0 or None, "
+                            f"got {time_budget_s}")
+        for res in chain:
+            if not isinstance(res, Resolution) or res._chain or res is self:
+                raise TaskError(f"{self.name}: fallback entries must be plain resolutions, "
+                                f"got {res!r}")
+        self._chain, self.time_budget_s = chain, time_budget_s
+        self.strict = bool(chain)
+        for k, res in enumerate(chain):
+            res.strict = k < len(chain) - 1
+        self.fallback_counts: Counter = Counter()  # (back-end, reason) -> rejected attempts
+        self.solved_by: Counter = Counter()  # back-end -> ticks it answered
 
     def solve(self, stack: Stack, state=None, nv: int | None = None) -> Solution:
         """Evaluate ``stack`` at ``state`` (None for raw-linear stacks) and solve it."""
@@ -94,8 +136,36 @@ class Resolution(ABC):
 
     def solve_levels(self, levels: list[LevelRows]) -> Solution:
         """Solve already evaluated levels (``Stack.evaluate``'s output)."""
+        if self._chain or self.time_budget_s is not None:
+            return self._solve_with_fallback(levels)
         t0 = time.perf_counter()
         zeta, reports, info = self._solve(levels)
+        return Solution(zeta, reports, self.name, time.perf_counter() - t0, info)
+
+    def _solve_with_fallback(self, levels: list[LevelRows]) -> Solution:
+        """Try self, then the chain; the first answer that is neither a fault nor late."""
+        t0 = time.perf_counter()
+        attempts = (self, *self._chain)
+        fallbacks = []
+        for k, res in enumerate(attempts):
+            last = k == len(attempts) - 1
+            start = time.perf_counter()
+            try:
+                zeta, reports, info = res._solve(levels)
+            except QPSolveError as e:
+                if last:  # only a strict last attempt raises: nothing left to try
+                    raise
+                fallbacks.append((res.label, e.reason))
+                continue
+            late = (self.time_budget_s is not None
+                    and time.perf_counter() - start > self.time_budget_s)
+            if late and not last:
+                fallbacks.append((res.label, "over budget"))
+                continue
+            break
+        self.fallback_counts.update(fallbacks)
+        self.solved_by[res.label] += 1
+        info = {**info, "fallbacks": fallbacks, "solved_by": res.label, "over_budget": late}
         return Solution(zeta, reports, self.name, time.perf_counter() - t0, info)
 
     @abstractmethod

@@ -32,6 +32,7 @@ import numpy as np
 
 from usm_qp.errors import TaskError
 from usm_qp.resolutions.base import Resolution
+from usm_qp.resolutions.fallback import build_chain
 from usm_qp.resolutions.linalg import lstsq_and_null
 from usm_qp.solvers import QPSolveError, QPWorkspace, get_backend
 from usm_qp.stack import LevelRows
@@ -92,12 +93,15 @@ class HQP(Resolution):
     """Lexicographic hierarchical QP over a stack, any qpsolvers back-end by ``solver``.
 
     ``damping`` is a Tikhonov term lambda^2 ||z||^2 on every level (0 = exact
-    lexicographic optimum); ``solver_options`` go to the back-end.
+    lexicographic optimum); ``solver_options`` go to the back-end. ``fallback``
+    (back-end names, ``"srmtp"`` last, or resolutions) solves the tick when ``solver``
+    fails or takes longer than ``time_budget_s`` [s] (docs/reliability.md).
     """
 
     name = "hqp"
 
-    def __init__(self, solver: str = "daqp", damping: float = 0.0, **solver_options):
+    def __init__(self, solver: str = "daqp", damping: float = 0.0, fallback=(),
+                 time_budget_s: float | None = None, **solver_options):
         damping = float(damping)
         if not np.isfinite(damping) or damping < 0:
             raise TaskError(f"HQP: damping must be finite and >= 0, got {damping}")
@@ -107,6 +111,9 @@ class HQP(Resolution):
         self.solver_options = solver_options
         self.qp_count = 0  # QPs actually sent to the back-end (the others were closed-form)
         self._workspaces: dict[int, QPWorkspace] = {}  # one per level: warm starts
+        chain = build_chain("HQP", fallback, lambda s: HQP(s, damping), damping)
+        if chain or time_budget_s is not None:
+            self.set_fallback(chain, time_budget_s)
 
     def _workspace(self, k: int) -> QPWorkspace:
         ws = self._workspaces.get(k)
@@ -165,6 +172,8 @@ class HQP(Resolution):
                 z = self._qp(k, A, r, J_in, l_in, u_in, kept, zeta, Z, mu)
                 cand = zeta + (z if Z is None else Z @ z)
             except QPSolveError:
+                if self.strict:  # a fallback chain answers instead
+                    raise
                 cand, failed = zeta, True
         if basis is not None and not last:
             Z = basis if Z is None else Z @ basis

@@ -5,7 +5,8 @@
 
 Priorities become weights, so lower levels can degrade higher ones (unlike eq. 3.5 and
 HQP). If the hard inequalities are infeasible the back-end fails; zeta is then 0 and
-every level is reported as ``solver_failed``.
+every level is reported as ``solver_failed`` (unless a ``fallback`` chain answers,
+docs/reliability.md).
 """
 
 from __future__ import annotations
@@ -16,17 +17,21 @@ import numpy as np
 
 from usm_qp.errors import TaskError
 from usm_qp.resolutions.base import Resolution
+from usm_qp.resolutions.fallback import build_chain
 from usm_qp.solvers import QPProblem, QPSolveError, get_backend, solve_qp
 from usm_qp.stack import LevelRows
 
 
 class WeightedQP(Resolution):
-    """A single QP with one weight per level (default 1, 1e-2, 1e-4, ...)."""
+    """A single QP with one weight per level (default 1, 1e-2, 1e-4, ...).
+
+    ``fallback`` / ``time_budget_s`` as for :class:`~usm_qp.resolutions.hqp.HQP`.
+    """
 
     name = "weighted_qp"
 
     def __init__(self, solver: str = "proxqp", weights=None, damping: float = 1e-6,
-                 **solver_options):
+                 fallback=(), time_budget_s: float | None = None, **solver_options):
         damping = float(damping)
         if not np.isfinite(damping) or damping < 0:
             raise TaskError(f"WeightedQP: damping must be finite and >= 0, got {damping}")
@@ -37,6 +42,10 @@ class WeightedQP(Resolution):
         get_backend(solver)
         self.solver, self.weights, self.damping = solver, weights, damping
         self.solver_options = solver_options
+        chain = build_chain("WeightedQP", fallback,
+                            lambda s: WeightedQP(s, weights, damping), damping)
+        if chain or time_budget_s is not None:
+            self.set_fallback(chain, time_budget_s)
 
     def _level_weights(self, n: int) -> np.ndarray:
         if self.weights is None:
@@ -64,6 +73,8 @@ class WeightedQP(Resolution):
             zeta, failed = solve_qp(QPProblem(H, c, G, h), self.solver,
                                     **self.solver_options), False
         except QPSolveError:
+            if self.strict:  # a fallback chain answers instead
+                raise
             zeta, failed = np.zeros(nv), True
         elapsed = time.perf_counter() - t0
 

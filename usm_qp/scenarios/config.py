@@ -23,6 +23,7 @@ from pydantic.dataclasses import dataclass
 from usm_qp.control.allocation import check_solver
 from usm_qp.errors import ConfigError, SolverNotFound
 from usm_qp.paths import DEFAULT_ROBOT, PROJECT_ROOT
+from usm_qp.simulation.faults import FAULT_MODES
 
 CONTROL_MODES = ("none", "open_loop", "station_keeping", "path_following",
                  "collision_avoidance")
@@ -157,6 +158,14 @@ class Avoidance:
     posture_gain: float = F(0.2, "gain of the posture level [1/s]", ge=0.0)
     goal_tolerance: float = F(0.3, "end-effector distance that counts as arrived [m]", gt=0.0)
     stop_at_goal: bool = F(True, "end the run when the goal is reached")
+    module_radius: float = F(0.25, "tasks form: R_o of module points (module_* in points) [m]",
+                             gt=0.0)
+    rear_joints_only: bool = F(False, "tasks form: thesis' joints-only rear problem (cap_r)")
+    deadlock_time: float = F(8.0, "no progress for this long is a deadlock [s]; 0: off",
+                             ge=0.0)
+    deadlock_progress: float = F(0.25, "progress that resets the deadlock clock [m]", gt=0.0)
+    escape_distance: float = F(1.5, "escape sub-goal offset beside the obstacle [m]", gt=0.0)
+    escape_timeout: float = F(10.0, "longest pursuit of one escape sub-goal [s]", gt=0.0)
 
 
 @dataclass(frozen=True, config=_STRICT)
@@ -184,6 +193,19 @@ class Allocation:
 
 
 @dataclass(frozen=True, config=_STRICT)
+class Faults:
+    """Thruster failures (docs/reliability.md): the listed thrusters fail at ``time_s``.
+
+    The simulator applies them physically (MuJoCo actuator at 0, or held at its thrust
+    of that moment) and the allocator, told at once, removes them from T(q).
+    """
+
+    thrusters: tuple[int, ...] = F((), "failed thrusters, numbered 1..m as in SPEC 2 [-]")
+    time_s: float = F(0.0, "when they fail [s]", ge=0.0)
+    mode: str = F("zero", "zero (no force) or stuck (frozen at its thrust at time_s)")
+
+
+@dataclass(frozen=True, config=_STRICT)
 class Scenario:
     """One run: robot, duration, initial state, environment, controller, allocation."""
 
@@ -194,6 +216,10 @@ class Scenario:
     resolution: str = F("srmtp", "srmtp, hqp or weighted (one QP)")
     resolution_solver: str = F("daqp", "QP back-end of the HQP / weighted QP")
     resolution_damping: float = F(0.05, "damping lambda of either resolution; 0: exact", ge=0.0)
+    resolution_fallback: tuple[str, ...] = F(
+        (), "hqp / weighted: back-ends (or srmtp, last) that answer when the solver fails")
+    solver_time_budget_s: float = F(
+        0.0, "hqp / weighted: an answer slower than this falls back; 0: no budget [s]", ge=0.0)
     initial: Initial = field(default_factory=Initial)
     simulation: Simulation = field(default_factory=Simulation)
     hydrodynamics: Hydrodynamics = field(default_factory=Hydrodynamics)
@@ -203,6 +229,7 @@ class Scenario:
     guidance: Guidance = field(default_factory=Guidance)
     configuration: Configuration = field(default_factory=Configuration)
     avoidance: Avoidance = field(default_factory=Avoidance)
+    faults: Faults = field(default_factory=Faults)
     source: str = F("", "the file it came from (set by the loader)")
 
     @property
@@ -341,6 +368,7 @@ def _check(s: Scenario, source: _Source) -> None:
             raise source.error(tuple(key.split(".")), str(e)) from e
     _check_guidance(s, need)
     _check_avoidance(s, need)
+    _check_faults(s, need)
     need(not s.robot or s.robot_path.is_file(), "robot", f"file not found: {s.robot_path}")
     for key in ("target_position", "target_rpy_deg"):
         value = getattr(s.control.pose, key)
@@ -359,6 +387,25 @@ def _check_guidance(s: Scenario, need) -> None:
         need(len(g.spiral_z) in (0, 2), "guidance.spiral_z", "expected [z_start, z_end]")
         need(g.spiral_turns == int(g.spiral_turns), "guidance.spiral_turns",
              "must be a whole number")
+
+
+def _check_faults(s: Scenario, need) -> None:
+    """Fallback chain and thruster failures (the thruster count is checked with the robot)."""
+    chain = s.resolution_fallback
+    for k, name in enumerate(chain):
+        if name == "srmtp":
+            need(k == len(chain) - 1, "resolution_fallback", "srmtp must come last")
+            continue
+        try:
+            check_solver(name)
+        except SolverNotFound as e:  # need() raises the ConfigError, e as its context
+            need(False, "resolution_fallback", str(e))
+    f = s.faults
+    need(f.mode in FAULT_MODES, "faults.mode",
+         f"must be one of {', '.join(FAULT_MODES)}, not {f.mode!r}")
+    need(all(j >= 1 for j in f.thrusters), "faults.thrusters",
+         "thrusters are numbered from 1")
+    need(len(set(f.thrusters)) == len(f.thrusters), "faults.thrusters", "repeated thruster")
 
 
 def _check_avoidance(s: Scenario, need) -> None:

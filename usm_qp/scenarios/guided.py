@@ -31,12 +31,17 @@ def _where(scenario: Scenario) -> str:
 
 
 def build_resolution(scenario: Scenario) -> Resolution:
-    """SRMTP, HQP or the weighted QP as the scenario names them (damping, back-end)."""
+    """SRMTP, HQP or the weighted QP as the scenario names them (damping, back-end), with
+    the fallback chain and time budget of ``resolution_fallback`` / ``solver_time_budget_s``
+    (docs/reliability.md; SRMTP is closed-form and needs none)."""
+    faults = {"fallback": scenario.resolution_fallback,
+              "time_budget_s": scenario.solver_time_budget_s or None}
     if scenario.resolution == "hqp":
-        return HQP(solver=scenario.resolution_solver, damping=scenario.resolution_damping)
+        return HQP(solver=scenario.resolution_solver, damping=scenario.resolution_damping,
+                   **faults)
     if scenario.resolution == "weighted":
         return WeightedQP(solver=scenario.resolution_solver,
-                          damping=max(scenario.resolution_damping, 1e-6))
+                          damping=max(scenario.resolution_damping, 1e-6), **faults)
     return SRMTP(damping=scenario.resolution_damping)
 
 
@@ -102,7 +107,10 @@ def avoidance_params(scenario: Scenario) -> AvoidanceParams:
         directional_gain=a.directional_gain, cruise_speed=a.cruise_speed,
         whole_body=a.whole_body, influence=influence, safety=safety, damper_gain=xi,
         orientation_gain=a.orientation_gain, posture_gain=a.posture_gain,
-        goal_tolerance=a.goal_tolerance)
+        goal_tolerance=a.goal_tolerance, module_radius=a.module_radius,
+        rear_joints_only=a.rear_joints_only, deadlock_time=a.deadlock_time,
+        deadlock_progress=a.deadlock_progress, escape_distance=a.escape_distance,
+        escape_timeout=a.escape_timeout)
 
 
 def obstacle_containing(world: World, point: np.ndarray, margin: float = 0.0) -> str | None:

@@ -99,6 +99,9 @@ def avoidance_metrics(controller, log, series) -> dict:
         "time_to_goal": controller.reached_at,
         "avoidance_form": controller.params.form,
         "radius": controller.params.radius,
+        "deadlocks": int(controller.deadlocks),
+        "deadlock_times": [float(t) for t in controller.deadlock_times],
+        "escape_time_s": float(controller.escape_time),
     }
 
 

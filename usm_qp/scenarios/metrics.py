@@ -62,3 +62,54 @@ def compute_metrics(scenario, log: RunLog, q0: np.ndarray, target: pin.SE3 | Non
         metrics["position_error_final_m"] = float(error[-1])
         metrics["mean_wrench_error"] = float(np.nanmean(log.wrench_error))
     return metrics
+
+
+def solver_fallback_metrics(controller) -> dict:
+    """``solver_fallbacks``: rejected attempts of the resolution's fallback chain and the
+    allocator's QP failures that fell back to pinv + clip (docs/reliability.md)."""
+    resolution = getattr(controller, "resolution", None)
+    counts = getattr(resolution, "fallback_counts", {})
+    by_reason, by_backend = {}, {}
+    for (backend, reason), n in sorted(counts.items()):
+        by_reason[reason] = by_reason.get(reason, 0) + n
+        by_backend[backend] = by_backend.get(backend, 0) + n
+    allocator = getattr(controller, "allocator", None)
+    allocation = dict(sorted(getattr(allocator, "fallbacks", {}).items()))
+    return {"count": int(sum(counts.values())), "by_reason": by_reason,
+            "by_backend": by_backend,
+            "solved_by": dict(sorted(getattr(resolution, "solved_by", {}).items())),
+            "allocation_count": int(sum(allocation.values())), "allocation": allocation}
+
+
+def thruster_failure_metrics(scenario, log: RunLog, series: dict) -> dict:
+    """``thruster_failure``: failed thrusters, their largest thrust after the failure;
+    for path following also the mean path deviation [m] before / after it (top level)."""
+    f = scenario.faults
+    after = log.t >= f.time_s - 1e-9
+    failed = [j - 1 for j in f.thrusters]
+    out = {"failed_thrusters": list(f.thrusters), "failure_time_s": f.time_s,
+           "failure_mode": f.mode,
+           "failed_thrust_after_failure_max_n": (float(np.abs(log.thrust[after][:, failed]).max())
+                                                 if after.any() else None)}
+    dev = series.get("path_deviation")
+    if dev is not None:
+        def mean(mask):
+            return float(dev[mask].mean()) if mask.any() else None
+
+        def peak(mask):
+            return float(dev[mask].max()) if mask.any() else None
+        out |= {"deviation_before_failure_max_m": peak(~after),
+                "deviation_after_failure_max_m": peak(after)}
+        return {"thruster_failure": out, "deviation_before_failure_mean_m": mean(~after),
+                "deviation_after_failure_mean_m": mean(after)}
+    return {"thruster_failure": out}
+
+
+def reliability_metrics(scenario, log: RunLog, controller, series: dict) -> dict:
+    """metrics.json entries of docs/reliability.md: solver fallbacks, thruster failure."""
+    metrics = {}
+    if hasattr(controller, "resolution") or hasattr(controller, "allocator"):
+        metrics["solver_fallbacks"] = solver_fallback_metrics(controller)
+    if scenario.faults.thrusters:
+        metrics.update(thruster_failure_metrics(scenario, log, series))
+    return metrics

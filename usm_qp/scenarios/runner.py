@@ -26,8 +26,14 @@ from usm_qp.scenarios.guided import (
     build_world,
 )
 from usm_qp.scenarios.guided_metrics import guided_metrics, guided_series
-from usm_qp.scenarios.metrics import compute_metrics
-from usm_qp.simulation import HydroParams, Simulator, constant_current, table_current
+from usm_qp.scenarios.metrics import compute_metrics, reliability_metrics
+from usm_qp.simulation import (
+    HydroParams,
+    Simulator,
+    ThrusterFault,
+    constant_current,
+    table_current,
+)
 from usm_qp.simulation.runner import RunLog, run
 
 
@@ -102,17 +108,31 @@ def build_controller(robot: Robot, scenario: Scenario, q0: np.ndarray):
     )
 
 
+def build_faults(robot: Robot, scenario: Scenario) -> tuple[ThrusterFault, ...]:
+    """The ``[faults]`` table as scheduled thruster faults (thrusters 1..m, 0-based here)."""
+    f = scenario.faults
+    m = robot.n_thrusters
+    bad = [j for j in f.thrusters if j > m]
+    if bad:
+        raise ConfigError(f"{Path(scenario.source).name}: [faults] thrusters: the robot has "
+                          f"thrusters 1..{m}, not {bad[0]}")
+    return tuple(ThrusterFault(j - 1, f.time_s, f.mode) for j in f.thrusters)
+
+
 def run_scenario(scenario: Scenario, robot: Robot | None = None) -> ScenarioResult:
     """Run a scenario to the end (raises SimulationDiverged on a NaN state)."""
     robot = robot or Robot.from_mjcf(scenario.robot_path)
     q0 = initial_configuration(robot, scenario)
     controller = build_controller(robot, scenario, q0)  # all config checks before the run
+    faults = build_faults(robot, scenario)
     sim = build_simulator(robot, scenario)
     sim.reset(q0)
-    log = run(sim, controller, scenario.duration_s, 1.0 / scenario.simulation.control_hz)
+    log = run(sim, controller, scenario.duration_s, 1.0 / scenario.simulation.control_hz,
+              faults=faults)
     metrics = compute_metrics(scenario, log, q0, getattr(controller, "target", None))
     series = guided_series(robot, scenario, log, controller)
     metrics.update(guided_metrics(scenario, log, controller, series))
+    metrics.update(reliability_metrics(scenario, log, controller, series))
     return ScenarioResult(scenario, log, metrics, series, _plot_context(scenario, controller))
 
 

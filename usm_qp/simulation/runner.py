@@ -5,7 +5,8 @@
 logging a time series. Joint references are the controller's ``joint_ref``, or its
 ``joint_rate`` (qdot_r) integrated tick by tick and clipped to the joint limits. A
 non-finite state or a MuJoCo bad-acceleration warning stops the run with
-:class:`DivergenceError`, which says when and why.
+:class:`DivergenceError`, which says when and why. Scheduled thruster faults
+(:mod:`usm_qp.simulation.faults`) are applied at the start of the tick they fall in.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 
 from usm_qp.control.controllers import TIMING_PARTS
 from usm_qp.errors import UsmQpError
+from usm_qp.simulation.faults import FaultSchedule, ThrusterFault
 from usm_qp.simulation.simulator import Simulator
 
 
@@ -65,12 +67,15 @@ def _check_command(out, t: float) -> None:
                               f"non-finite thrust (tau_c = {out.tau_c})")
 
 
-def run(sim: Simulator, controller, duration: float, control_dt: float) -> RunLog:
+def run(sim: Simulator, controller, duration: float, control_dt: float,
+        faults: tuple[ThrusterFault, ...] = ()) -> RunLog:
     """Run the closed loop for ``duration`` [s] with control period ``control_dt`` [s].
 
     The run ends early once the controller sets a true ``done`` attribute (its goal or
     the end of its path reached); the log then holds the ticks up to that one.
+    ``faults`` break thrusters when their time comes (simulator and allocator).
     """
+    schedule = FaultSchedule(faults)
     n = int(round(duration / control_dt))
     m, nq, nv = sim.n_thrusters, sim.robot.nq, sim.robot.nv
     log = {k: np.full((n, w), np.nan) for k, w in (("q", nq), ("zeta", nv), ("V_r", 6),
@@ -84,6 +89,8 @@ def run(sim: Simulator, controller, duration: float, control_dt: float) -> RunLo
     for k in range(n):
         q, zeta = sim.state()
         t = sim.time
+        if schedule.pending:
+            schedule.apply_due(sim, controller, t)
         out = controller(q, zeta, t, control_dt)
         _check_command(out, t)
         if out.joint_rate is not None:  # integrated references, kept within the limits

@@ -65,7 +65,8 @@ class Simulator:
     step; hydrodynamic forces are recomputed every
     ``hydro_substeps`` physics steps and held in between; ``thruster_tau`` [s] is the
     first-order lag of the thrusters (0: none). Thrust commands are clipped to the
-    actuators' ctrlrange.
+    actuators' ctrlrange. :meth:`fail_thruster` breaks a thruster (no force, or stuck at
+    its present thrust) until the next :meth:`reset`.
     """
 
     def __init__(self, robot: Robot, hydro: HydroParams | None = None, physics_dt: float = 0.002,
@@ -91,6 +92,8 @@ class Simulator:
         self.n_thrusters = robot.n_thrusters
         self.u_max = self.model.actuator_ctrlrange[: self.n_thrusters, 1].copy()
         self.thrust = np.zeros(self.n_thrusters)  # actual (lagged) thrust [N]
+        self.failed: dict[int, float] = {}  # failed thruster (0-based) -> its thrust [N]
+        self._failed_idx, self._failed_val = np.zeros(0, dtype=int), np.zeros(0)
         self._dt = physics_dt
         chunk = hydro_substeps * physics_dt
         self._alpha = 1.0 if thruster_tau == 0.0 else 1.0 - np.exp(-chunk / thruster_tau)
@@ -148,6 +151,8 @@ class Simulator:
             self.data.qvel[:] = qvel_from_zeta(q, zeta)
         self._ctrl_joints[:] = q[7:][self._servo_order]
         self.thrust[:] = 0.0
+        self.failed.clear()
+        self._failed_idx, self._failed_val = np.zeros(0, dtype=int), np.zeros(0)
         mujoco.mj_forward(self.model, self.data)
         self._v_prev = self._cm_velocity()[0]
         self._acc[:] = 0.0
@@ -179,6 +184,23 @@ class Simulator:
         w = cvel[:, :3]
         return cvel[:, 3:] + cross(w, xipos - com), w
 
+    def fail_thruster(self, index: int, mode: str = "zero") -> float:
+        """Break thruster ``index`` (0-based) now; returns the thrust it is held at [N].
+
+        ``mode`` "zero": its actuator gives no force from now on; "stuck": its actuator
+        ctrl stays at the present (lagged) thrust, whatever is commanded.
+        """
+        if mode not in ("zero", "stuck"):
+            raise ConfigError(f"thruster failure mode must be zero or stuck, not {mode!r}")
+        if not 0 <= index < self.n_thrusters:
+            raise ConfigError(f"no thruster {index} (0-based) of {self.n_thrusters}")
+        value = float(self.thrust[index]) if mode == "stuck" else 0.0
+        self.failed[int(index)] = value
+        self._failed_idx = np.array(sorted(self.failed), dtype=int)
+        self._failed_val = np.array([self.failed[j] for j in self._failed_idx])
+        self.thrust[index] = self._ctrl_thrust[index] = value
+        return value
+
     # -- stepping ------------------------------------------------------------------------
     def apply_hydrodynamics(self, elapsed: float) -> None:
         """Hydrodynamic wrenches of the present state into xfrc_applied (after mj_step1).
@@ -204,6 +226,8 @@ class Simulator:
         m, d, dt = self.model, self.data, self._dt
         n_total = max(1, round(duration / dt))
         cmd = np.clip(thrust_cmd, -self.u_max, self.u_max)
+        if self.failed:  # broken actuators: held at 0 or at their stuck thrust
+            cmd[self._failed_idx] = self._failed_val
         if joint_ref is not None:
             self._ctrl_joints[:] = np.asarray(joint_ref)[self._servo_order]
         done = 0

@@ -1,0 +1,106 @@
+"""Deadlock detection and escape for the collision-avoidance controller (beyond the thesis).
+
+The reactive CA controller of thesis fig. 4.10 can stall: the directional task tau_D pulls
+the end effector towards the goal while the CA tasks (or velocity dampers) hold it off an
+obstacle that lies in the way, and the two balance (the local minimum the thesis names as
+future work, ch. 6). :class:`DeadlockMonitor` detects it: the end effector's distance to
+the goal has not shrunk by ``progress`` [m] within ``window`` [s]. :class:`EscapePlanner`
+then proposes a temporary sub-goal beside the blocking obstacle: candidate points on a
+ring around the current end-effector position, perpendicular to the goal direction (left,
+right, up, down and the diagonals), a little forward; each is scored by its clearance
+(Coal distance to the nearest obstacle, along the straight segment to it) and by how close
+it brings the robot to the goal, and a direction already tried is penalised so that
+repeated deadlocks try another side. The controller steers tau_D to the sub-goal until it
+is reached or ``timeout`` [s] has passed, then returns to the goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import coal
+import numpy as np
+
+_RING = 8  # candidate directions around the goal direction
+_SAMPLES = (0.35, 0.7, 1.0)  # fractions of the segment to a candidate that are probed
+
+
+@dataclass
+class DeadlockMonitor:
+    """No progress towards the goal for ``window`` [s] is a deadlock.
+
+    Progress is a decrease of the end effector's distance to the goal by at least
+    ``progress`` [m] below the last checkpoint; ``window = 0`` disables the monitor.
+    """
+
+    window: float = 8.0  # [s]
+    progress: float = 0.25  # [m]
+    checkpoint: float = np.inf  # distance to the goal at the last progress [m]
+    since: float = 0.0  # time of the last progress [s]
+
+    def reset(self, distance: float, t: float) -> None:
+        """Restart the window at distance [m], time t [s]."""
+        self.checkpoint, self.since = distance, t
+
+    def update(self, distance: float, t: float) -> bool:
+        """Feed the distance to the goal [m] at time t [s]; True when deadlocked."""
+        if distance < self.checkpoint - self.progress or not np.isfinite(self.checkpoint):
+            self.reset(distance, t)
+            return False
+        if self.window > 0 and t - self.since > self.window:
+            self.reset(distance, t)
+            return True
+        return False
+
+
+@dataclass
+class EscapePlanner:
+    """Sub-goals around a blocking obstacle (ring of candidates, Coal clearance)."""
+
+    world: object
+    radius: float  # R_o [m]: a sub-goal must have at least this clearance
+    distance: float = 1.5  # ring radius [m]
+    forward: float = 0.5  # step along the goal direction [m]
+    tried: dict = field(default_factory=dict)  # ring index -> times chosen
+
+    def clearance(self, point: np.ndarray) -> float:
+        """Distance [m] from ``point`` to the nearest obstacle surface (Coal)."""
+        probe = coal.Sphere(1e-6)
+        where = coal.Transform3s(np.eye(3), np.asarray(point, dtype=float))
+        request, result = coal.DistanceRequest(), coal.DistanceResult()
+        best = np.inf
+        for obstacle in self.world.obstacles:
+            for geom in obstacle.geoms:
+                result.clear()
+                placement = coal.Transform3s(geom.placement.rotation,
+                                             geom.placement.translation)
+                best = min(best, coal.distance(probe, where, geom.shape, placement,
+                                               request, result))
+        return float(best)
+
+    def candidates(self, p: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """(_RING, 3) points on a ring around ``p`` perpendicular to the goal direction."""
+        g = goal - p
+        g = g / max(np.linalg.norm(g), 1e-9)
+        lateral = np.cross([0.0, 0.0, 1.0], g)
+        if np.linalg.norm(lateral) < 1e-6:
+            lateral = np.array([0.0, 1.0, 0.0])
+        lateral /= np.linalg.norm(lateral)
+        up = np.cross(g, lateral)
+        theta = 2 * np.pi * np.arange(_RING) / _RING
+        ring = np.cos(theta)[:, None] * lateral + np.sin(theta)[:, None] * up
+        return p + self.distance * ring + self.forward * g
+
+    def plan(self, p, goal) -> np.ndarray:
+        """The best sub-goal [m] for the end effector at ``p`` blocked on its way to ``goal``."""
+        p, goal = np.asarray(p, dtype=float), np.asarray(goal, dtype=float)
+        points = self.candidates(p, goal)
+        scores = np.empty(len(points))
+        for k, c in enumerate(points):
+            clear = min(self.clearance(p + s * (c - p)) for s in _SAMPLES)
+            short = max(self.radius - clear, 0.0)  # clearance missing on the way [m]
+            scores[k] = (np.linalg.norm(goal - c) + 10.0 * short
+                         + 2.0 * self.distance * self.tried.get(k, 0))
+        k = int(np.argmin(scores))
+        self.tried[k] = self.tried.get(k, 0) + 1
+        return points[k]
