@@ -15,5 +15,6 @@ nav:
   - Benchmarks:
       - Micro benchmarks: benchmarks.md
       - Scenario benchmark (quick): bench/bench.md
+      - Every scenario x resolution: scenarios_bench/bench.md
   - Reliability: reliability.md
   - Thesis to code: thesis_map.md

@@ -103,7 +103,10 @@ def _scenario_metrics(metrics: dict) -> dict:
     keys = ("path_deviation_integral", "steady_state_deviation", "dock_error_m",
             "min_distance", "min_distance_whole_body", "collisions", "goal_reached",
             "time_to_goal", "position_error_max_m", "deadlocks", "solver_fallbacks")
-    return {k: metrics[k] for k in keys if k in metrics}
+    picked = {k: metrics[k] for k in keys if k in metrics}
+    if isinstance(picked.get("solver_fallbacks"), dict):  # keep the table readable
+        picked["solver_fallbacks"] = picked["solver_fallbacks"].get("count", 0)
+    return picked
 
 
 @contextlib.contextmanager
