@@ -163,14 +163,16 @@ class Resolution(ABC):
                 fallbacks.append((res.label, "over budget"))
                 continue
             break
-        self.fallback_counts.update(fallbacks)
-        self.solved_by[res.label] += 1
-        info = {**info, "fallbacks": fallbacks, "solved_by": res.label, "over_budget": late}
+        label = res.label
+        if fallbacks:
+            self.fallback_counts.update(fallbacks)
+        self.solved_by[label] += 1
+        info["fallbacks"], info["solved_by"], info["over_budget"] = fallbacks, label, late
         return Solution(zeta, reports, self.name, time.perf_counter() - t0, info)
 
     @abstractmethod
     def _solve(self, levels: list[LevelRows]) -> tuple[np.ndarray, Callable, dict]:
-        """zeta, a callable returning one LevelReport per level, extra info."""
+        """zeta, a callable returning one LevelReport per level, extra info (a new dict)."""
 
     def _report(self, level: LevelRows, zeta, rank: int, time_s: float,
                 active=None, failed: bool = False) -> LevelReport:
