@@ -303,12 +303,11 @@ def write_bench(rows: list[dict], out: Path, command: str,
     """bench.json, bench.md and one comparison figure per scenario (or, for a Monte-Carlo
     run, monte_carlo.json/.md and the generated worlds), written atomically."""
     import shutil
-    import tempfile
+
+    from usm_qp.scenarios.runner import replacing_folder
 
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with replacing_folder(out) as tmp:
         clean = [{k: v for k, v in r.items() if k != "track"} for r in rows]
         (tmp / "bench.json").write_text(json.dumps({"command": command, "rows": clean},
                                                    indent=1) + "\n")
@@ -322,12 +321,6 @@ def write_bench(rows: list[dict], out: Path, command: str,
                 comparison_figure(rows, scenario, tmp / f"comparison_{scenario}.png")
         if world_dir is not None:
             shutil.copytree(world_dir, tmp / "worlds")
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return sorted(out.iterdir())
 
 

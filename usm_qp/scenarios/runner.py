@@ -3,6 +3,7 @@ run it, and write its outputs (metrics.json, timeseries.npz, PNG plots) atomical
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import tempfile
@@ -173,26 +174,33 @@ def write_video(result: ScenarioResult, path: Path, fps: float = 10.0) -> Path:
                         waypoints=result.context.get("waypoints"), captions=captions)
 
 
-def write_outputs(result: ScenarioResult, out: Path, video: bool = False) -> None:
-    """Write metrics.json, timeseries.npz and the plots into ``out`` atomically.
+@contextlib.contextmanager
+def replacing_folder(out: Path):
+    """Yield a temporary folder next to ``out`` that replaces ``out`` in one rename.
 
-    Everything goes to a temporary folder next to ``out`` first, which then replaces
-    ``out`` in one rename, so a failure never leaves a half-written folder.
+    Whatever fails inside the block, ``out`` keeps its old content (or stays absent) and
+    the temporary folder is removed: no half-written result folder, ever.
     """
-    from usm_qp.scenarios.plots import write_plots
-
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        (tmp / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
-        np.savez_compressed(tmp / "timeseries.npz", **result.log.arrays(), **result.series)
-        write_plots(result.log, tmp, result.series, result.context)
-        if video:
-            write_video(result, tmp / "video.mp4")
+        yield tmp
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def write_outputs(result: ScenarioResult, out: Path, video: bool = False) -> None:
+    """Write metrics.json, timeseries.npz and the plots (and video) into ``out`` atomically."""
+    from usm_qp.scenarios.plots import write_plots
+
+    with replacing_folder(out) as tmp:
+        (tmp / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+        np.savez_compressed(tmp / "timeseries.npz", **result.log.arrays(), **result.series)
+        write_plots(result.log, tmp, result.series, result.context)
+        if video:
+            write_video(result, tmp / "video.mp4")
