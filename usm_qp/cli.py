@@ -73,7 +73,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"{m['realtime_factor']:.1f}, controller {m['controller_time_us']['median']:.0f} us "
           f"(p95 {m['controller_time_us']['p95']:.0f}), saturation "
           f"{m['saturation_fraction']:.1%}" + "".join(f", {k}={v:.4g}" for k, v in extra.items()))
-    print(f"wrote {out}/metrics.json, timeseries.npz, trajectory.png, velocities.png, thrust.png")
+    print(f"wrote {out}/: {', '.join(sorted(p.name for p in out.iterdir()))}")
     return 0
 
 
