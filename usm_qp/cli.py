@@ -97,7 +97,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _monte_carlo(args: argparse.Namespace, out: Path) -> int:
-    from usm_qp.bench import monte_carlo_summary, plan_monte_carlo, run_bench, write_bench
+    from usm_qp.bench import run_bench, write_bench
+    from usm_qp.monte_carlo import monte_carlo_summary, plan_monte_carlo
 
     command = f"usm-qp bench --monte-carlo {args.monte_carlo} --seed {args.seed}" + "".join(
         f" --method {m}" for m in args.method) + f" --out {args.out}"
