@@ -175,3 +175,21 @@ def test_every_shipped_scenario_validates():
     assert len(files) >= 14
     for path in files:
         assert load_scenario(path).name == path.stem
+
+
+@pytest.mark.parametrize(("name", "sets", "expected"), [
+    ("pf_waypoints_cc_on", ['guidance.path=""', "guidance.waypoints=[[0.0, 0.0, -5.0]]"],
+     "at least two waypoints"),
+    ("pf_waypoints_cc_on", ['guidance.path=""',
+                            "guidance.waypoints=[[0, 0, -5], [4, 0, -5], [4, 0, -5]]"],
+     "waypoints 1 and 2 are the same point"),
+    ("pf_waypoints_cc_on", ["guidance.lookahead=0"], "guidance.lookahead: input should be "
+                                                     "greater than 0"),
+    ("ca_single_tb", ["avoidance.goal=[6.0, 0.0, 0.0]"], "lies inside obstacle "
+                                                        "'obstacle_cylinder'"),
+])
+def test_guided_bad_input_before_the_simulation(tmp_path, capsys, name, sets, expected):
+    argv = [str(TASKS_DIR / f"{name}.toml")]
+    for item in sets:
+        argv += ["--set", item]
+    assert expected in _bad(capsys, tmp_path, argv)
