@@ -129,6 +129,7 @@ class CollisionAvoidanceController:
         self.escape_time = 0.0  # total time spent steering to escape sub-goals [s]
         self.subgoal: np.ndarray | None = None  # the escape sub-goal being steered to
         self._escape_since = 0.0
+        self._state = None  # one KinematicState, updated in place each tick
         self.ca_tasks: list[CollisionAvoidance] = []  # the tasks form's switched CA tasks
         self.directional = directional_task(robot, "end_effector", self.goal,
                                             gain=p.directional_gain)
@@ -210,7 +211,7 @@ class CollisionAvoidanceController:
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         t0 = time.perf_counter()
-        state = self.robot.state(q)
+        state = self._state = self.robot.state(q, out=self._state)
         T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
         t1 = time.perf_counter()
         zeta_r = self.reference(state, t, dt)
