@@ -297,32 +297,44 @@ def targets(rows: list[tuple[Case, float, float | None]]) -> str:
     return "\n".join(lines)
 
 
-WHY = """## What dominates (profiled with cProfile and line_profiler)
+WHY = """## What dominates (profiled with cProfile, each call timed with timeit)
 
 Every matrix here is at most 14 wide, so a tick is a few dozen numpy / LAPACK calls whose
 cost is their call overhead (0.5-1.5 us each, ~2 us through scipy's LAPACK wrappers), not
 their arithmetic. Measured per call on this machine:
 
-- **HQP (daqp)**: three SVDs (`dgesdd`: the null-space bases of the end-effector and rear
-  levels, 3x14 and 3x11, ~4.5 us each, and the minimum-norm solution of the posture level,
-  8x8, ~10 us; that matrix is rank 7, so a Cholesky / QR shortcut does not apply), one
-  daqp QP at the end-effector level (the collision row blocks it; ~5 us in daqp, ~15 us
-  with building H, C and the bounds), feasibility checks against the kept rows, and the
-  bookkeeping of the cascade. pink evaluates three tasks and solves one QP.
-- **SRMTP**: the thesis' activation rule (eq. 4.19) activates the blocking collision row
-  after the end-effector level and recomputes from level 1: two passes, four damped
-  pseudoinverses (`dposv`), three null-space SVDs and five activation checks.
-- **Rows** (~30 us with the kinematics): three FramePosition-like tasks at ~4 us each
-  (Jacobian lookup and copy, feedback law), the collision-like rows ~9 us, and stacking the
-  levels ~7 us.
-- **Collision step**: Coal's narrow phase for the ~22 pairs the broad phase keeps
-  (`pin.computeDistances`, C++) ~9.5 us; the numpy broad phase (bounding sphere vs
-  obstacle AABB, 12 x 8 pairs) ~7.5 us; reading the results through the verified memory
-  map of Coal's results ~6 us (it was ~35 us with one Python call per pair); the distance
-  Jacobian rows ~7 us; assembling `Distances` the rest. Reaching 30 us would need the
-  broad phase and the Jacobian rows in compiled code; timed alone
-  (`benchmarks/collision.py`, one configuration at a time) the step is ~10 us faster
-  than here, where it runs between the IK cases."""
+- **HQP (daqp)**, ~77 us for the solve timed alone: three SVDs (`dgesvd`, ~7 % faster
+  than `dgesdd` at these sizes: the null-space bases of the end-effector and rear levels,
+  3x14 and 3x11, ~4 us each, and the minimum-norm solution of the posture level, 8x8,
+  ~8 us; that matrix is rank 7, so a Cholesky / QR shortcut does not apply), one daqp QP
+  at the end-effector level (the collision row blocks it; ~5 us in daqp, ~12 us with
+  building H and the bounds), feasibility checks against the kept rows (Python floats:
+  ~1.5 us each), and the bookkeeping of the cascade (products with zeta are skipped while
+  it is still zero). Per level: collision rows ~9 us, end effector ~29 us, rear ~16 us,
+  posture ~20 us. pink evaluates three tasks and solves one QP.
+- **SRMTP**, ~70 us for the solve timed alone: the thesis' activation rule (eq. 4.19)
+  activates the blocking collision row after the end-effector level and recomputes from
+  level 1: two passes, four damped pseudoinverses (`dposv`, ~3 us each; a closed form for
+  the one-row level), three null-space SVDs (~6-8 us each with the products by Z) and six
+  activation checks (~1.7 us each); the rest is the Python of the restart loop.
+- **Rows** (~30 us with the kinematics): three FramePosition-like tasks at ~3.5 us each
+  (Jacobian lookup and copy, feedback law), the collision-like rows ~6.5 us, and stacking
+  the levels ~5.5 us (~1.2 us per one-task level; a per-shape template of the LevelRows
+  fields measured no faster).
+- **Collision step** (~38 us timed alone on one configuration): Coal's narrow phase for
+  the pairs the broad phase keeps (`pin.computeDistances`, C++) ~5-10 us; the numpy broad
+  phase (bounding sphere vs obstacle AABB, 12 x 8 pairs, squared in place and summed by
+  one matrix product) ~6.5 us; reading the results through the verified memory map of
+  Coal's results ~5.5 us (it was ~35 us with one Python call per pair); the distance
+  Jacobian rows ~7 us; assembling `Distances` the rest. The broad phase keeps ~80 % of its
+  pairs for the narrow phase, so a tighter test would not save much; reaching 30 us would
+  need the broad phase and the Jacobian rows in compiled code. Here, between the IK
+  cases, the step is ~15-20 us slower than timed alone (`benchmarks/collision.py`).
+- **Not exact enough** for the 1e-8 property tests, so not used: the eigenvalues of the
+  Gram matrix J J^T (they square the condition number, so a rank cut at 1e-9 sigma_max
+  cannot be read off them) and LAPACK's `dgelsy` (pivoted QR, ~4 us instead of ~8 us for
+  the posture level, but its rank cut is relative only and estimated, unlike
+  RANK_TOL * max(1, sigma_max) on singular values)."""
 
 
 def _machine() -> str:

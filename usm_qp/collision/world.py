@@ -134,14 +134,16 @@ class World:
     def _near(self, idx, influence: float) -> np.ndarray:
         """Broad phase (k, G): bounding sphere of each collider within ``influence`` of a
         world AABB of each obstacle geom (squared distances, no sqrt)."""
-        gap = np.abs(self._pairs.centres(idx)[:, None] - self._box_centre)  # (k, G, 3)
+        gap = self._pairs.centres(idx)[:, None] - self._box_centre  # (k, G, 3)
+        np.abs(gap, out=gap)
         gap -= self._box_half
         np.maximum(gap, 0.0, out=gap)
-        key = (influence, tuple(idx))
+        np.square(gap, out=gap)
+        key = (influence, None if idx is self._all else tuple(idx))
         if key != self._reach_key:  # (R_i + d_i)^2, cached across ticks
             reach = self._rc.bound_radius[idx] + influence
             self._reach_key, self._reach2 = key, (reach * reach)[:, None]
-        return np.einsum("kgj,kgj->kg", gap, gap) < self._reach2
+        return gap @ _ONES3 < self._reach2  # squared distance sphere centre - AABB
 
     def distance(self, state: KinematicState, name: str) -> Distance:
         """Signed distance from robot geometry ``name`` to the nearest obstacle."""

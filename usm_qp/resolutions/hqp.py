@@ -27,6 +27,7 @@ warm-started from the previous tick, daqp and quadprog directly) and qpsolvers o
 from __future__ import annotations
 
 import time
+from functools import lru_cache
 
 import numpy as np
 
@@ -41,52 +42,64 @@ MIN_REGULARISATION = 1e-10  # mu used when damping == 0 (relative to 1 + ||J_E Z
 FEASIBILITY_TOL = 1e-9  # a least-squares candidate this close to feasible skips the QP
 
 
-SMALL = 32  # up to this many rows, bound checks loop over Python floats (cheaper than numpy)
-
-
 class _Kept:
-    """Higher levels' inequality rows at their optimal slack: l <= C zeta <= u."""
+    """Higher levels' inequality rows at their optimal slack: l <= C zeta <= u.
+
+    The rows are few, so the bounds are also kept as Python floats (``lo``, ``hi``, with
+    FEASIBILITY_TOL applied) and checked in a loop: cheaper than numpy's per-call cost.
+    """
 
     def __init__(self, nv: int):
         self.C, self.l, self.u = np.zeros((0, nv)), np.zeros(0), np.zeros(0)
         self.n = 0
+        self.lo: list[float] = []
+        self.hi: list[float] = []
 
     def add(self, J_in, l_in, u_in, zeta) -> None:
         """Keep a level's rows within [min(lower, J zeta), max(upper, J zeta)]."""
-        Jz = J_in @ zeta
-        relax = FEASIBILITY_TOL * (1.0 + np.abs(Jz))
-        lower, upper = np.minimum(l_in, Jz) - relax, np.maximum(u_in, Jz) + relax
+        tol = FEASIBILITY_TOL
+        lower, upper = [], []
+        for z, lo, hi in zip((J_in @ zeta).tolist(), l_in.tolist(), u_in.tolist(),
+                             strict=True):
+            relax = tol * (1.0 + abs(z))
+            lower.append((lo if lo <= z else z) - relax)  # np.minimum: NaN propagates
+            upper.append((hi if hi >= z else z) + relax)
         if self.n:
             self.C = np.vstack([self.C, J_in])
-            self.l, self.u = np.concatenate([self.l, lower]), np.concatenate([self.u, upper])
+            self.l = np.concatenate([self.l, lower])
+            self.u = np.concatenate([self.u, upper])
         else:
-            self.C, self.l, self.u = J_in, lower, upper
+            self.C, self.l, self.u = J_in, np.array(lower), np.array(upper)
         self.n = self.C.shape[0]
-        self._bounds = _Bounds(self.l, self.u)
+        self.lo += [x - tol for x in lower]
+        self.hi += [x + tol for x in upper]
 
     def holds(self, zeta) -> bool:
         """Whether zeta meets every kept row (within FEASIBILITY_TOL)."""
-        return not self.n or self._bounds.holds(self.C @ zeta)
+        return not self.n or _inside((self.C @ zeta).tolist(), self.lo, self.hi)
 
 
-class _Bounds:
-    """lower - FEASIBILITY_TOL <= x <= upper + FEASIBILITY_TOL, checked cheaply."""
+def _inside(x: list[float], lo: list[float], hi: list[float]) -> bool:
+    return all(a <= v <= b for v, a, b in zip(x, lo, hi, strict=True))
 
-    def __init__(self, lower, upper):
-        self.lo, self.hi = lower - FEASIBILITY_TOL, upper + FEASIBILITY_TOL
-        self.small = lower.shape[0] <= SMALL
-        if self.small:
-            self.lo, self.hi = self.lo.tolist(), self.hi.tolist()
 
-    def holds(self, x) -> bool:
-        if not self.small:
-            return bool((x <= self.hi).all() and (x >= self.lo).all())
-        return all(lo <= v <= hi for v, lo, hi in zip(x.tolist(), self.lo, self.hi,
-                                                      strict=True))
+_EMPTY = np.zeros(0)
+_EMPTY.setflags(write=False)
+
+
+@lru_cache(maxsize=64)
+def _empty_rows(nz: int) -> np.ndarray:
+    """A read-only (0, nz) array (no allocation on the hot path)."""
+    rows = np.zeros((0, nz))
+    rows.setflags(write=False)
+    return rows
 
 
 def _within(Jz, lower, upper) -> bool:
-    return _Bounds(lower, upper).holds(Jz)
+    """lower - FEASIBILITY_TOL <= Jz <= upper + FEASIBILITY_TOL (arrays)."""
+    tol = FEASIBILITY_TOL
+    return all(lo - tol <= v <= hi + tol for v, lo, hi in zip(
+        Jz.tolist(), lower.tolist(), upper.tolist(), strict=True))
 
 
 class HQP(Resolution):
@@ -121,19 +134,23 @@ class HQP(Resolution):
             ws = self._workspaces[k] = QPWorkspace(self.solver, **self.solver_options)
         return ws
 
-    def _qp(self, k, A, r, J_in, l_in, u_in, kept: _Kept, zeta, Z, mu):
+    def _qp(self, k, A, r, J_in, l_in, u_in, kept: _Kept, zeta, Z, mu, zero: bool = False):
         """The level's QP in x = [z; w]; returns z (or raises QPSolveError).
 
-        ``Z`` None stands for the identity (nothing fixed yet: z is zeta's increment).
+        ``Z`` None stands for the identity (nothing fixed yet: z is zeta's increment);
+        ``zero``: zeta is known to be zero (no level has moved it yet).
         """
         nz, p = A.shape[1], J_in.shape[0]
-        CZ = kept.C @ zeta
         kept_C = kept.C if Z is None else kept.C @ Z
-        kept_l, kept_u = np.minimum(kept.l - CZ, 0.0), np.maximum(kept.u - CZ, 0.0)
+        if zero:
+            kept_l, kept_u = np.minimum(kept.l, 0.0), np.maximum(kept.u, 0.0)
+        else:
+            CZ = kept.C @ zeta
+            kept_l, kept_u = np.minimum(kept.l - CZ, 0.0), np.maximum(kept.u - CZ, 0.0)
         if p == 0:  # only the kept rows: no slack variables
             H = A.T @ A
             H.flat[:: nz + 1] += mu
-            x = self._workspace(k).solve(H, -(A.T @ r), kept_C, kept_l, kept_u)
+            x = self._workspace(k).solve(H, -(r @ A), kept_C, kept_l, kept_u)
             self.qp_count += 1
             return x
         H = np.zeros((nz + p, nz + p))
@@ -151,44 +168,52 @@ class HQP(Resolution):
         self.qp_count += 1
         return x[:nz]
 
-    def _level(self, k: int, level: LevelRows, zeta, Z, kept: _Kept, last: bool):
-        """One level of the cascade; Z None stands for the identity (nothing fixed yet)."""
+    def _level(self, k: int, level: LevelRows, zeta, Z, kept: _Kept, last: bool,
+               zero: bool = False):
+        """One level of the cascade; Z None stands for the identity (nothing fixed yet).
+
+        ``zero``: zeta is known to be zero (skips products with it).
+        """
         J_eq, J_in, l_in, u_in = level.J_eq, level.J_in, level.l_in, level.u_in
         nz = zeta.shape[0] if Z is None else Z.shape[1]
         failed, rank, basis = False, 0, None
         if J_eq.shape[0] and nz:
             A = J_eq if Z is None else J_eq @ Z
-            r = level.v_eq - J_eq @ zeta
+            r = level.v_eq if zero else level.v_eq - J_eq @ zeta
             z, basis, rank = lstsq_and_null(A, r, self.damping, null=not last)
-            cand = zeta + (z if Z is None else Z @ z)
+            if Z is not None:
+                z = Z @ z
+            cand = z if zero else zeta + z  # z is a new array: no aliasing
         else:
-            A, r, cand = np.zeros((0, nz)), np.zeros(0), zeta
+            A, r, cand = _empty_rows(nz), _EMPTY, zeta
         has_in = J_in.shape[0] > 0
         if nz and (has_in or kept.n) and not (
             (not has_in or _within(J_in @ cand, l_in, u_in)) and kept.holds(cand)
         ):
             mu = self.damping**2 or MIN_REGULARISATION * (1.0 + float(np.vdot(A, A)))
             try:
-                z = self._qp(k, A, r, J_in, l_in, u_in, kept, zeta, Z, mu)
-                cand = zeta + (z if Z is None else Z @ z)
+                z = self._qp(k, A, r, J_in, l_in, u_in, kept, zeta, Z, mu, zero)
+                cand = zeta + (z if Z is None else Z @ z)  # a copy: z may be solver memory
             except QPSolveError:
                 if self.strict:  # a fallback chain answers instead
                     raise
                 cand, failed = zeta, True
         if basis is not None and not last:
             Z = basis if Z is None else Z @ basis
-        if J_in.shape[0] and not last:
+        if has_in and not last:
             kept.add(J_in, l_in, u_in, cand)
         return cand, Z, rank, failed
 
     def _solve(self, levels: list[LevelRows]):
         nv = levels[0].nv
-        zeta, Z, kept = np.zeros(nv), None, _Kept(nv)
+        zero = np.zeros(nv)
+        zeta, Z, kept, last, perf = zero, None, _Kept(nv), len(levels) - 1, time.perf_counter
         out = []
         for k, level in enumerate(levels):
-            t0 = time.perf_counter()
-            zeta, Z, rank, failed = self._level(k, level, zeta, Z, kept, k == len(levels) - 1)
-            out.append((rank, time.perf_counter() - t0, failed))
+            t0 = perf()
+            zeta, Z, rank, failed = self._level(k, level, zeta, Z, kept, k == last,
+                                                zeta is zero)
+            out.append((rank, perf() - t0, failed))
 
         def reports():
             return [self._report(lv, zeta, rank, t, failed=f)

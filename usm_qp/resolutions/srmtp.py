@@ -118,7 +118,6 @@ class SRMTP(Resolution):
                 zeta = zeta + terms[k] if Z is None else zeta + Z @ (Z.T @ terms[k])
             times[k] += perf() - t0
             hit = self._activate(levels, checked, active, bounds, k, zeta)
-            del zetas[k + 1:], Zs[k + 1:]
             if hit is not None:  # recompute from level `hit` down (this basis is not needed)
                 terms[hit], k, passes = None, hit, passes + 1
                 del zetas[k + 1:], Zs[k + 1:]  # keep the prefix above level `hit`
