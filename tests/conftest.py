@@ -26,3 +26,16 @@ def mj_model() -> mujoco.MjModel:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20181)
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Report how many bad-input cases the fuzzed corpus tried (issue 8)."""
+    import sys
+
+    corpus = sys.modules.get("test_bad_input_corpus") or sys.modules.get(
+        "tests.test_bad_input_corpus")
+    cases = getattr(corpus, "CASES", None)
+    if cases and cases["tried"]:
+        terminalreporter.write_line(
+            f"bad-input corpus: {cases['tried']} cases tried, {cases['exit_2']} refused with "
+            f"exit 2 and one line, {cases['exit_0']} valid and run to completion")

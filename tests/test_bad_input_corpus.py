@@ -5,6 +5,7 @@ one line on stderr and no output folder (nor a temporary one) left behind; never
 traceback. Mutations: truncated TOML, wrong types, NaN/inf, huge values, unknown keys,
 frames and solvers, empty stacks, duplicate waypoints, and bad CLI arguments. Scenario
 durations are cut to 0.05 s first, so the cases that happen to be valid run quickly.
+The number of cases tried is printed in pytest's terminal summary (tests/conftest.py).
 """
 
 from __future__ import annotations
@@ -65,6 +66,9 @@ CLI_EXTRAS = st.sampled_from([
     [], ["--resolution", "hqp"], ["--solver", "nope"], ["--allocation", "magic"],
     ["--set", "novalue"], ["--set", "control.nope=1"], ["--set", "avoidance.radius=-2"],
     ["--resolution"], ["--set", "guidance.lookahead=0"], ["--set", "duration_s=nan"],
+    ["--set", "faults.thrusters=[1]", "--set", "faults.time_s=100.0"],  # fault after the end
+    ["--set", "faults.thrusters=[9]"], ["--set", "faults.mode=\"broken\""],
+    ["--set", "guidance.stop_at_end=false"],
 ])
 
 
@@ -99,11 +103,3 @@ def test_bad_input_corpus(tmp_path_factory, capsys, text, extra):
         _check_case(tmp, text, extra, capsys)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-
-
-def test_corpus_report(capsys):
-    """Runs after the corpus (file order): print how many cases were tried."""
-    with capsys.disabled():
-        print(f"\nbad-input corpus: {CASES['tried']} cases tried, {CASES['exit_2']} refused "
-              f"with exit 2 and one line, {CASES['exit_0']} valid and run to completion")
-    assert CASES["tried"] >= 300

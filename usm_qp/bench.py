@@ -143,6 +143,9 @@ def run_job(job: BenchJob) -> dict:
             result = run_scenario(scenario)
     except UsmQpError as e:
         return row | {"status": f"failed: {e}", "wall_s": time.perf_counter() - start}
+    except Exception as e:  # a bug or a library fault must not sink the other rows
+        return row | {"status": f"failed: {type(e).__name__}: {e}",
+                      "wall_s": time.perf_counter() - start}
     m = result.metrics
     timing = m["controller_time_us"]
     q = result.log.q
@@ -189,6 +192,15 @@ class Progress:
         self.stream.flush()
 
 
+def _result_or_failure(future, job: BenchJob) -> dict:
+    """The row of a finished future, or a failed row when its worker died."""
+    try:
+        return future.result()
+    except Exception as e:  # e.g. BrokenProcessPool: the worker crashed
+        return asdict(job) | {"status": f"failed: worker died ({type(e).__name__}: {e})",
+                              "wall_s": 0.0}
+
+
 def _run_pool(jobs: list[BenchJob], workers: int, on_row: Callable[[dict], None]) -> list:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -200,7 +212,7 @@ def _run_pool(jobs: list[BenchJob], workers: int, on_row: Callable[[dict], None]
                              max_tasks_per_child=1) as pool:
         futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
         for future in as_completed(futures):
-            rows[futures[future]] = future.result()
+            rows[futures[future]] = _result_or_failure(future, jobs[futures[future]])
             on_row(rows[futures[future]])
     return rows
 
@@ -219,7 +231,7 @@ def _run_dask(jobs: list[BenchJob], address: str, on_row: Callable[[dict], None]
         index = {f.key: i for i, f in enumerate(futures)}
         rows = [None] * len(jobs)
         for future in as_completed(futures):
-            rows[index[future.key]] = future.result()
+            rows[index[future.key]] = _result_or_failure(future, jobs[index[future.key]])
             on_row(rows[index[future.key]])
     return rows
 
@@ -271,8 +283,8 @@ def bench_markdown(rows: list[dict], command: str) -> str:
 
 
 def comparison_figure(rows: list[dict], scenario: str, path: Path) -> Path | None:
-    """Base trajectories of one scenario, one line per resolution (QP allocation, first
-    back-end), top and side views."""
+    """Base trajectories of one scenario, one line per (resolution, allocation) pair (its
+    first back-end), top and side views."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -310,6 +322,9 @@ def write_bench(rows: list[dict], out: Path, command: str,
     out = Path(out)
     with replacing_folder(out) as tmp:
         clean = [{k: v for k, v in r.items() if k != "track"} for r in rows]
+        if world_dir is not None:  # the worlds are copied into out/worlds/
+            for r in clean:
+                r["sets"] = [s.replace(str(world_dir), "worlds") for s in r.get("sets", ())]
         (tmp / "bench.json").write_text(json.dumps({"command": command, "rows": clean},
                                                    indent=1) + "\n")
         (tmp / "bench.md").write_text(bench_markdown(rows, command))

@@ -11,7 +11,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering, befor
 from pathlib import Path
 
 from usm_qp.errors import ConfigError, UsmQpError
+from usm_qp.monte_carlo import MONTE_CARLO_METHODS
 from usm_qp.paths import DEFAULT_ROBOT
+from usm_qp.scenarios.config import ALLOCATIONS, RESOLUTIONS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -68,7 +70,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = run_scenario(scenario)
     write_outputs(result, out, video=args.video)
     m = result.metrics
-    extra = {k: v for k, v in m.items() if k.endswith(("_m", "_deg", "_mps"))}
+    extra = {k: v for k, v in m.items()
+             if k.endswith(("_m", "_deg", "_mps")) and isinstance(v, int | float)}
     print(f"{scenario.name}: {m['duration_s']:.1f} s simulated, realtime factor "
           f"{m['realtime_factor']:.1f}, controller {m['controller_time_us']['median']:.0f} us "
           f"(p95 {m['controller_time_us']['p95']:.0f}), saturation "
@@ -125,13 +128,13 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario TOML: metrics.json, time series, plots")
     run.add_argument("scenario", help="scenario file (tasks/*.toml)")
     run.add_argument("--out", help="output folder (default results/<scenario name>)")
-    run.add_argument("--allocation", choices=("pinv", "qp"), help="thrust allocation method")
+    run.add_argument("--allocation", choices=ALLOCATIONS, help="thrust allocation method")
     run.add_argument("--solver", help="QP back-end name (qpsolvers)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario value, e.g. --set control.dynamic.kp=[2,2,2,1,1,1]")
     run.add_argument("--video", action="store_true",
                      help="also render video.mp4 with MuJoCo's offscreen renderer (MUJOCO_GL=egl)")
-    run.add_argument("--resolution", choices=("srmtp", "hqp", "weighted"),
+    run.add_argument("--resolution", choices=RESOLUTIONS,
                      help="task-stack resolution (for task-stack scenarios)")
     run.set_defaults(func=_cmd_run)
     bench = sub.add_parser("bench", help="scenarios x resolutions x allocations x back-ends")
@@ -145,14 +148,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--backend", action="append", default=[],
                        help="only this QP back-end (repeatable)")
     bench.add_argument("--resolution", action="append", default=[],
-                       choices=("srmtp", "hqp", "weighted"), help="only this resolution")
-    bench.add_argument("--allocation", action="append", default=[], choices=("pinv", "qp"),
+                       choices=RESOLUTIONS, help="only this resolution")
+    bench.add_argument("--allocation", action="append", default=[], choices=ALLOCATIONS,
                        help="only this allocation")
     bench.add_argument("--monte-carlo", type=int, metavar="N",
                        help="N seeded random obstacle worlds instead of the scenarios")
     bench.add_argument("--seed", type=int, default=0, help="first world's seed")
     bench.add_argument("--method", action="append", default=[],
-                       choices=("srmtp_tasks", "hqp_caps", "hqp_whole_body"),
+                       choices=tuple(MONTE_CARLO_METHODS),
                        help="Monte Carlo: only this method (repeatable)")
     bench.set_defaults(func=_cmd_bench)
     return parser

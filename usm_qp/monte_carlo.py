@@ -52,7 +52,7 @@ def monte_carlo_summary(rows: list[dict]) -> dict[str, dict]:
         summary[method] = {
             "runs": sum(r["method"] == method for r in rows),
             "failed_runs": sum(r["method"] == method and r["status"] != "ok" for r in rows),
-            "goal_rate": len(reached) / max(len(m), 1),
+            "goal_rate": len(reached) / max(sum(r["method"] == method for r in rows), 1),
             "runs_with_collisions": sum(x.get("collisions", 0) > 0 for x in m),
             "collision_events": sum(x.get("collisions", 0) for x in m),
             "min_distance_cap": min((x["min_distance"] for x in m), default=None),

@@ -117,7 +117,7 @@ class CollisionAvoidanceController:
         self.allocator = allocator
         self.params = params or AvoidanceParams()
         self.inertia = BaseInertia(robot)
-        self.joint_ref = np.zeros(robot.n_joints)
+        self.joint_ref: np.ndarray | None = None  # from the first q seen (the initial joints)
         self.reached_at: float | None = None
         self.stop_at_goal = stop_at_goal
         self.done = False  # read by the closed loop: the goal has been reached
@@ -214,6 +214,8 @@ class CollisionAvoidanceController:
         state = self._state = self.robot.state(q, out=self._state)
         T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
         t1 = time.perf_counter()
+        if self.joint_ref is None:
+            self.joint_ref = np.array(q[7:], dtype=float)
         zeta_r = self.reference(state, t, dt)
         V_r = zeta_r[:6]
         self.joint_ref = np.clip(self.joint_ref + zeta_r[6:] * dt,

@@ -10,7 +10,8 @@ Each control tick:
    lower level; the joint velocities are integrated into the servo references;
 4. the dynamic controller (eq. 3.6-3.7) and thrust allocation (eq. 3.13 or the QP).
 
-With the configuration controller off the joints are held straight (thesis 5.3.2).
+With the configuration controller off the joints hold their initial angles (straight in
+the thesis' 5.3.2 runs).
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ class PathFollowing:
         self.resolution = resolution
         self.configuration = configuration
         self.inertia = BaseInertia(robot)
-        self.joint_ref = np.zeros(robot.n_joints)
+        self.joint_ref: np.ndarray | None = None  # from the first q seen (the initial joints)
         self.last_guidance = None
         self._state = None  # one KinematicState, updated in place each tick
         self.stop_at_end = stop_at_end
@@ -105,6 +106,8 @@ class PathFollowing:
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         t0 = time.perf_counter()
         state = self._state = self.robot.state(q, out=self._state)
+        if self.joint_ref is None:  # hold the initial joint angles (straight with CC off)
+            self.joint_ref = np.array(q[7:], dtype=float)
         T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
         t1 = time.perf_counter()
         g = self.guidance.update(state.position("base"), state.rotation("base"))

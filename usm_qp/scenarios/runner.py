@@ -84,7 +84,8 @@ def build_simulator(robot: Robot, scenario: Scenario) -> Simulator:
 
 
 def build_controller(robot: Robot, scenario: Scenario, q0: np.ndarray):
-    """The controller of ``[control]``: zero thrust, open-loop thrust or station keeping."""
+    """The controller of ``[control]``: zero or open-loop thrust, station keeping, path
+    following or collision avoidance."""
     ctl, where = scenario.control, Path(scenario.source).name
     if ctl.mode == "none":
         return OpenLoopThrust(np.zeros(robot.n_thrusters), q0[7:])
@@ -121,7 +122,7 @@ def build_faults(robot: Robot, scenario: Scenario) -> tuple[ThrusterFault, ...]:
 
 
 def run_scenario(scenario: Scenario, robot: Robot | None = None) -> ScenarioResult:
-    """Run a scenario to the end (raises SimulationDiverged on a NaN state)."""
+    """Run a scenario to the end (raises DivergenceError on a NaN state)."""
     robot = robot or Robot.from_mjcf(scenario.robot_path)
     q0 = initial_configuration(robot, scenario)
     controller = build_controller(robot, scenario, q0)  # all config checks before the run
@@ -176,7 +177,10 @@ def write_video(result: ScenarioResult, path: Path, fps: float = 10.0) -> Path:
 
 @contextlib.contextmanager
 def replacing_folder(out: Path):
-    """Yield a temporary folder next to ``out`` that replaces ``out`` in one rename.
+    """Yield a temporary folder next to ``out`` that then takes ``out``'s place.
+
+    The folder is filled completely before an old ``out`` is removed and the new one
+    renamed into place.
 
     Whatever fails inside the block, ``out`` keeps its old content (or stays absent) and
     the temporary folder is removed: no half-written result folder, ever.
