@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import coal
 import numpy as np
 
 from usm_qp.collision.pairs import PairWorkspace
@@ -219,6 +220,23 @@ class World:
         outer = (points[:, :, None] * normals[:, None, :]).reshape(k, 9)
         W = np.concatenate((normals, outer @ _CROSS), axis=1)  # [n, p x n]
         return (W @ state.data.J) * rc.support_mask[np.asarray(collider_idx)]
+
+    def point_distance(self, point: np.ndarray) -> tuple[float, str]:
+        """Distance [m] from a world point to the nearest obstacle surface (Coal), and that
+        obstacle's name; <= 0 when the point is on or inside it. No robot involved."""
+        probe = coal.Sphere(1e-9)
+        where = coal.Transform3s(np.eye(3), np.asarray(point, dtype=float))
+        request, result = coal.DistanceRequest(), coal.DistanceResult()
+        best, name = np.inf, ""
+        for obstacle in self.obstacles:
+            for geom in obstacle.geoms:
+                result.clear()
+                placement = coal.Transform3s(geom.placement.rotation,
+                                             geom.placement.translation)
+                d = coal.distance(probe, where, geom.shape, placement, request, result)
+                if d < best:
+                    best, name = float(d), obstacle.name
+        return best, name
 
     def distance_jacobian(self, state: KinematicState, result: Distance) -> np.ndarray:
         """d_dot = n^T J_p(point_robot) zeta as a (nv,) row, for a :class:`Distance`."""

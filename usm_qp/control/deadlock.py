@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import coal
 import numpy as np
 
 _RING = 8  # candidate directions around the goal direction
@@ -65,18 +64,7 @@ class EscapePlanner:
 
     def clearance(self, point: np.ndarray) -> float:
         """Distance [m] from ``point`` to the nearest obstacle surface (Coal)."""
-        probe = coal.Sphere(1e-6)
-        where = coal.Transform3s(np.eye(3), np.asarray(point, dtype=float))
-        request, result = coal.DistanceRequest(), coal.DistanceResult()
-        best = np.inf
-        for obstacle in self.world.obstacles:
-            for geom in obstacle.geoms:
-                result.clear()
-                placement = coal.Transform3s(geom.placement.rotation,
-                                             geom.placement.translation)
-                best = min(best, coal.distance(probe, where, geom.shape, placement,
-                                               request, result))
-        return float(best)
+        return self.world.point_distance(point)[0]
 
     def candidates(self, p: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """(_RING, 3) points on a ring around ``p`` perpendicular to the goal direction."""

@@ -162,6 +162,11 @@ class Avoidance:
     escape_timeout: float = F(10.0, "longest pursuit of one escape sub-goal [s]", gt=0.0)
 
 
+def damper_distances(a: Avoidance) -> tuple[float, float]:
+    """(d_s, d_i) [m] of the velocity dampers: ``safety`` or R_o, ``influence`` or R_o + 1."""
+    return (a.safety or a.radius), (a.influence or a.radius + 1.0)
+
+
 @dataclass(frozen=True, config=_STRICT)
 class Control:
     """What drives the thrusters."""

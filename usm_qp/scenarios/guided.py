@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import coal
 import numpy as np
 
 from usm_qp.collision import World
@@ -23,7 +22,7 @@ from usm_qp.guidance import LineOfSightGuidance, WaypointPath
 from usm_qp.guidance.library import docking_spiral, waypoint_course
 from usm_qp.kinematics import Robot
 from usm_qp.resolutions import HQP, SRMTP, Resolution, WeightedQP
-from usm_qp.scenarios.config import Scenario
+from usm_qp.scenarios.config import Scenario, damper_distances
 
 
 def _where(scenario: Scenario) -> str:
@@ -98,8 +97,7 @@ def avoidance_params(scenario: Scenario) -> AvoidanceParams:
     """AvoidanceParams from ``[avoidance]`` (form by resolution when not given)."""
     a = scenario.avoidance
     form = a.form or ("tasks" if scenario.resolution == "srmtp" else "damper")
-    safety = a.safety or a.radius
-    influence = a.influence or a.radius + 1.0
+    safety, influence = damper_distances(a)
     # xi = K_CA (d_i - d_s) makes the damper d_dot >= -K_CA (d - d_s): the CA gain's rate
     xi = a.damper_gain or max(a.ca_gain, 1e-3) * (influence - safety)
     return AvoidanceParams(
@@ -114,17 +112,9 @@ def avoidance_params(scenario: Scenario) -> AvoidanceParams:
 
 
 def obstacle_containing(world: World, point: np.ndarray, margin: float = 0.0) -> str | None:
-    """Name of an obstacle whose surface is within ``margin`` [m] of ``point`` (Coal)."""
-    probe = coal.Sphere(max(margin, 1e-9))
-    where = coal.Transform3s(np.eye(3), np.asarray(point, dtype=float))
-    request, result = coal.DistanceRequest(), coal.DistanceResult()
-    for obstacle in world.obstacles:
-        for geom in obstacle.geoms:
-            result.clear()
-            placement = coal.Transform3s(geom.placement.rotation, geom.placement.translation)
-            if coal.distance(probe, where, geom.shape, placement, request, result) <= 0.0:
-                return obstacle.name
-    return None
+    """Name of an obstacle whose surface is within ``margin`` [m] of ``point``, or None."""
+    distance, name = world.point_distance(point)
+    return name if distance <= margin else None
 
 
 def check_goal(scenario: Scenario, world: World) -> None:

@@ -23,6 +23,7 @@ from usm_qp.scenarios.config import (
     PATHS,
     RESOLUTIONS,
     Scenario,
+    damper_distances,
 )
 from usm_qp.simulation.faults import FAULT_MODES
 
@@ -194,7 +195,8 @@ def _check_avoidance(s: Scenario, need) -> None:
     a = s.avoidance
     need(a.form in AVOIDANCE_FORMS, "avoidance.form",
          f"must be one of tasks, damper (or empty), not {a.form!r}")
-    need((a.safety or a.radius) < (a.influence or a.radius + 1.0), "avoidance.influence",
+    safety, influence = damper_distances(a)
+    need(safety < influence, "avoidance.influence",
          "must exceed the safety distance (safety, or radius when safety = 0)")
     if s.control.mode == "collision_avoidance":
         need(bool(a.scene), "avoidance.scene", "missing: the obstacle scene MJCF")
