@@ -112,6 +112,7 @@ class ThrustAllocator:
         self._box: tuple[np.ndarray, np.ndarray] | None = None
         self._inverses: dict[tuple[int, float], tuple[np.ndarray, np.ndarray]] = {}
         self.failed: dict[int, float] = {}  # failed thruster (0-based) -> its force [N]
+        self._svd_cache: tuple | None = None  # (T, U, s, Vt) of the allocation in progress
         self.fallbacks: Counter = Counter()  # "SOLVER: REASON" -> allocations degraded
         self._fallback: str | None = None
 
@@ -176,7 +177,7 @@ class ThrustAllocator:
         u0 = self._inverse(T, 1e-6) @ tau
         if np.max(np.abs(T @ u0 - tau)) <= 1e-9 and (u0 >= lb).all() and (u0 <= ub).all():
             return u0, False
-        U, s, Vt = np.linalg.svd(T)
+        U, s, Vt = self._svd(T)
         rank = int(np.sum(s > 1e-9 * max(s[0], 1.0)))
         u0 = Vt[:rank].T @ ((U[:, :rank].T @ tau) / s[:rank])  # minimum-norm T^+ tau
         if np.max(np.abs(T @ u0 - tau)) > 1e-9:
@@ -213,8 +214,8 @@ class ThrustAllocator:
             return np.clip(self.pinv(T, tau), lb, ub), True
         u1 = np.clip(u1, lb, ub)
         # stage 2: the same wrench (in T's range), least effort
-        U, s, _ = np.linalg.svd(T, full_matrices=False)
-        A = U[:, s > 1e-9 * max(s[0], 1.0)].T @ T
+        U, s, _ = self._svd(T)
+        A = U[:, :len(s)][:, s > 1e-9 * max(s[0], 1.0)].T @ T
         try:
             u2 = solve_qp(np.eye(m), np.zeros(m), A=A, b=A @ u1, lb=lb, ub=ub, solver=self.solver)
         except RuntimeError:  # stage 1's optimum sits on the bounds to round-off: keep it
@@ -225,11 +226,18 @@ class ThrustAllocator:
             return u1, True
         return u2, True
 
+    def _svd(self, T: np.ndarray):
+        """Full SVD of T, computed once per allocation and shared by its stages."""
+        cached = self._svd_cache
+        if cached is None or cached[0] is not T:
+            cached = self._svd_cache = (T, *np.linalg.svd(T, full_matrices=True))
+        return cached[1:]
+
     def _authority(self, T: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """tau without its components along directions of T weaker than min_singular_value."""
         if self.min_singular_value == 0.0:
             return tau
-        U, s, _ = np.linalg.svd(T, full_matrices=True)
+        U, s, _ = self._svd(T)
         s = np.concatenate((s, np.zeros(U.shape[1] - len(s))))
         weak = U[:, s < self.min_singular_value]
         return tau - weak @ (weak.T @ tau)
@@ -264,6 +272,7 @@ class ThrustAllocator:
                              f"{T.shape} and {tau.shape}")
         lb, ub = self._bounds(T.shape[1])
         self._fallback = None
+        self._svd_cache = None  # an SVD is shared only within this call
         if self.failed:
             u, used_qp = self._allocate_failed(T, tau, lb, ub)
         else:
