@@ -2,7 +2,9 @@
 
 ``Stack(levels)`` holds an ordered list of priority levels, level 0 first (the thesis'
 task 1); each level is one task or a list of tasks of equal priority. ``evaluate(state)``
-stacks each level's rows into one :class:`LevelRows`; resolutions consume that list.
+returns :class:`StackRows`: a sequence with one :class:`LevelRows` per level (built on
+first access) that also holds every row packed in priority order (:func:`packed`), the
+form the compiled resolutions read.
 """
 
 from __future__ import annotations
@@ -140,6 +142,46 @@ def _stack_rows(name: str, parts: list[TaskRows], nv: int) -> LevelRows:
     )
 
 
+class StackRows(Sequence):
+    """One tick's rows of a stack: ``rows[k]`` is level k's :class:`LevelRows` (built on
+    first access), :attr:`packed` every row in priority order.
+
+    ``packed`` = (J (m, nv), lower (m,), upper (m,), equality (m,) bool, offsets (L+1,)):
+    level k owns rows ``offsets[k]:offsets[k+1]``, in the order of its LevelRows.
+    """
+
+    def __init__(self, names: list[str], parts: list[list[TaskRows]], nv: int, packed):
+        self._names, self._parts, self.nv, self.packed = names, parts, nv, packed
+        self._levels: list[LevelRows | None] = [None] * len(parts)
+
+    def __len__(self) -> int:
+        return len(self._parts)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        level = self._levels[k]
+        if level is None:
+            level = self._levels[k] = _stack_rows(self._names[k], self._parts[k], self.nv)
+        return level
+
+
+def packed(levels) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(J, lower, upper, equality, offsets) of :class:`StackRows` or a list of LevelRows
+    (C-contiguous float64 / bool / int64: the layouts the compiled kernels take)."""
+    if isinstance(levels, StackRows):
+        return levels.packed
+    offsets = np.zeros(len(levels) + 1, dtype=np.int64)
+    np.cumsum([lv.J.shape[0] for lv in levels], out=offsets[1:])
+    return (np.ascontiguousarray(np.concatenate([lv.J for lv in levels]), dtype=np.float64),
+            np.ascontiguousarray(np.concatenate([lv.lower for lv in levels]),
+                                 dtype=np.float64),
+            np.ascontiguousarray(np.concatenate([lv.upper for lv in levels]),
+                                 dtype=np.float64),
+            np.concatenate([lv.equality for lv in levels]).astype(np.bool_, copy=False),
+            offsets)
+
+
 class Stack:
     """Priority levels of tasks (thesis eq. 3.5: level 0 has the highest priority).
 
@@ -165,6 +207,8 @@ class Stack:
             self.levels.append(tasks)
         if not self.levels:
             raise TaskError("a stack needs at least one level")
+        self._names = self.level_names()
+        self._layouts: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def __len__(self) -> int:
         return len(self.levels)
@@ -178,18 +222,50 @@ class Stack:
         """One name per level: its task names joined by '+'."""
         return ["+".join(t.name for t in lv) for lv in self.levels]
 
-    def evaluate(self, state=None, nv: int | None = None) -> list[LevelRows]:
-        """Each level's stacked rows at ``state`` (a KinematicState; None for raw tasks).
+    def evaluate(self, state=None, nv: int | None = None) -> StackRows:
+        """Each level's rows at ``state`` (a KinematicState; None for raw tasks).
 
         ``nv`` (the size of zeta) comes from ``state.robot.nv``, else from ``nv``, else
         from the tasks' Jacobians, which must all agree.
         """
         parts = [[task.rows(state) for task in level] for level in self.levels]
+        flat = [r for level in parts for r in level]
         if state is not None:
             nv = state.robot.nv
         elif nv is None:
-            widths = {r.nv for level in parts for r in level}
+            widths = {r.J.shape[1] for r in flat}
             if len(widths) != 1:
                 raise TaskError(f"stack: task Jacobians have different widths {sorted(widths)}")
             nv = widths.pop()
-        return [_stack_rows(n, p, nv) for n, p in zip(self.level_names(), parts, strict=True)]
+        key = tuple([(r.J.shape, r.kind is TaskKind.EQUALITY) for r in flat])
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = self._layout(parts, flat, nv, key)
+        if len(flat) == 1:
+            r = flat[0]
+            J, lower, upper = (np.array(r.J, dtype=np.float64, order="C"),  # writable
+                               np.array(r.lower, dtype=np.float64),
+                               np.array(r.upper, dtype=np.float64))
+        else:  # TaskRows hold float64 arrays: the concatenations are C-contiguous float64
+            J = np.concatenate([r.J for r in flat])
+            lower = np.concatenate([r.lower for r in flat])
+            upper = np.concatenate([r.upper for r in flat])
+        return StackRows(self._names, parts, nv, (J, lower, upper, *layout))
+
+    def _layout(self, parts, flat, nv: int, key) -> tuple[np.ndarray, np.ndarray]:
+        """(equality, offsets) of one shape of the stack's rows, checked and cached.
+
+        Every array a kernel reads stays writable: numba compiles read-only arrays as
+        another type (a second compilation)."""
+        for r in flat:
+            if r.J.shape[1] != nv:
+                raise TaskError(f"task {r.name!r}: J has {r.J.shape[1]} columns, "
+                                f"expected nv = {nv}")
+        equality = np.array([r.kind is TaskKind.EQUALITY for r in flat for _ in
+                             range(r.J.shape[0])], dtype=np.bool_)
+        offsets = np.zeros(len(parts) + 1, dtype=np.int64)
+        np.cumsum([sum(r.J.shape[0] for r in level) for level in parts], out=offsets[1:])
+        if len(self._layouts) >= 64:  # tasks that switch rows on and off: keep it bounded
+            self._layouts.clear()
+        self._layouts[key] = (equality, offsets)
+        return equality, offsets

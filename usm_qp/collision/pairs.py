@@ -140,12 +140,22 @@ class PairWorkspace:
         else:
             self._mask[:k, k:] = False
             self._mask[np.asarray(idx)[:, None], k + np.arange(self.n_geoms)] = near
-        self.data.setActiveCollisionPairs(self.model, self._mask, True)
-        pin.computeDistances(self.model, self.data)
+        self.run()
         if len(idx) == k:  # row-major flat index i * G + g is the pair index
             return near.ravel().nonzero()[0]
         rows, cols = np.nonzero(near)
         return np.asarray(idx)[rows] * self.n_geoms + cols
+
+    def run(self) -> None:
+        """Coal's narrow phase on the pairs marked in ``mask`` (one C++ call)."""
+        self.data.setActiveCollisionPairs(self.model, self._mask, True)
+        pin.computeDistances(self.model, self.data)
+
+    @property
+    def mask(self) -> np.ndarray:
+        """The (ngeoms, ngeoms) bool matrix of active pairs (rows: colliders, columns
+        from ``n_colliders``: obstacle geoms), written by the broad phase."""
+        return self._mask
 
     def read(self, p: int) -> tuple[float, np.ndarray, np.ndarray]:
         """(d, point_robot, Coal normal robot -> obstacle, a copy) of pair p."""
@@ -155,38 +165,20 @@ class PairWorkspace:
             d, r = self._epa_check(p, d, r)
         return d, r.getNearestPoint1(), r.normal.copy()
 
-    def read_many(self, pairs: np.ndarray, below: float):
-        """The pairs with d < ``below``: (pairs (k,) int array, d (k,), points (k, 3), Coal
-        normals (k, 3)), from the result map when there is one."""
-        if self._rows is None:
-            return self._read_each(pairs.tolist(), below)
-        rows = self._rows[pairs]  # (k, 7) copy: [d, normal, point 1]
-        d = rows[:, 0]
-        if (d < 0.0).any() and self._epa_pair[pairs[d < 0.0]].any():
-            return self._read_each(pairs.tolist(), below)  # a CAP in a cylinder: _epa_check
-        keep = d < below
-        if not keep.all():
-            pairs, rows = pairs[keep], rows[keep]
-        return pairs, rows[:, 0], rows[:, 4:7], rows[:, 1:4]
-
-    def _read_each(self, pairs: list[int], below: float):
-        """read_many with one Python call per pair (and the EPA check of CAPs in cylinders)."""
-        results = self.results
-        d = [results[p].min_distance for p in pairs]
-        keep = [k for k, dk in enumerate(d) if dk < below]
-        if keep and min(d) < 0.0 and any(d[k] < 0.0 and pairs[k] in self.epa for k in keep):
-            # rare: a CAP inside a cylinder
-            rows = [self.read(pairs[k]) for k in keep]
-            kept = [pairs[k] for k in keep]
-            sel = [k for k, r in enumerate(rows) if r[0] < below]
-            return (np.array([kept[k] for k in sel], dtype=np.intp),
-                    np.array([rows[k][0] for k in sel]),
-                    np.array([rows[k][1] for k in sel]).reshape(-1, 3),
-                    np.array([rows[k][2] for k in sel]).reshape(-1, 3))
-        kept = [pairs[k] for k in keep]
-        return (np.array(kept, dtype=np.intp), np.array([d[k] for k in keep]),
-                np.array([results[p].getNearestPoint1() for p in kept]).reshape(-1, 3),
-                np.array([self._normals[p] for p in kept]).reshape(-1, 3))
+    def read_many(self, pairs: np.ndarray) -> np.ndarray:
+        """Rows [d, Coal normal (robot -> obstacle), point 1] (k, 7) of ``pairs``, from the
+        result map when there is one (one Python call per pair otherwise, and for a CAP
+        inside a cylinder, whose depth _epa_check corrects)."""
+        if self._rows is not None:
+            rows = self._rows[pairs]  # (k, 7) copy
+            inside = rows[:, 0] < 0.0
+            if not (inside.any() and self._epa_pair[pairs[inside]].any()):
+                return rows
+        out = np.empty((len(pairs), 7))
+        for k, p in enumerate(pairs.tolist()):
+            d, point, normal = self.read(p)
+            out[k, 0], out[k, 1:4], out[k, 4:7] = d, normal, point
+        return out
 
     def _epa_check(self, p: int, d: float, r):
         i, g = divmod(p, self.n_geoms)

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import coal
 import numpy as np
 
+from usm_qp.collision import kernels
 from usm_qp.collision.pairs import PairWorkspace
 from usm_qp.collision.robot_geometry import ModuleShape, RobotColliders
 from usm_qp.collision.scene import Obstacle, load_obstacles
@@ -36,11 +37,6 @@ if TYPE_CHECKING:
     from usm_qp.kinematics import KinematicState, Robot
 
 _UP = np.array([0.0, 0.0, 1.0])
-_ONES3 = np.ones(3)
-_LEVI_CIVITA = np.zeros((3, 3, 3))
-_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
-_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
-_CROSS = _LEVI_CIVITA.reshape(3, 9).T.copy()  # (p n^T).ravel() @ _CROSS = p x n
 
 
 @dataclass(frozen=True)
@@ -107,7 +103,6 @@ class World:
         self._geoms = [g for o in self.obstacles for g in o.geoms]
         self._owner = [i for i, o in enumerate(self.obstacles) for _ in o.geoms]
         self._owner_array = np.array(self._owner, dtype=np.intp)
-        self._obstacle_names = np.array(self.obstacle_names, dtype=object)
         lower = np.array([g.aabb_lower for g in self._geoms])  # (G, 3) world AABBs
         upper = np.array([g.aabb_upper for g in self._geoms])
         self._box_centre, self._box_half = (lower + upper) / 2, (upper - lower) / 2
@@ -126,25 +121,19 @@ class World:
             rc = RobotColliders.from_robot(robot, self.module_shape)
             self._pairs = PairWorkspace(rc, self._geoms, self.tolerance)
             self._rc, self._robot = rc, robot
-            self._all = list(range(len(rc.names)))
-            self._collider_names = np.array(rc.names, dtype=object)
+            self._all = np.arange(len(rc.names), dtype=np.int64)
+            self._collider_name_list = list(rc.names)
             self._reach_key = None
         return self._rc
 
     # -- queries ---------------------------------------------------------------------
-    def _near(self, idx, influence: float) -> np.ndarray:
-        """Broad phase (k, G): bounding sphere of each collider within ``influence`` of a
-        world AABB of each obstacle geom (squared distances, no sqrt)."""
-        gap = self._pairs.centres(idx)[:, None] - self._box_centre  # (k, G, 3)
-        np.abs(gap, out=gap)
-        gap -= self._box_half
-        np.maximum(gap, 0.0, out=gap)
-        np.square(gap, out=gap)
-        key = (influence, None if idx is self._all else tuple(idx))
-        if key != self._reach_key:  # (R_i + d_i)^2, cached across ticks
+    def _reach2(self, idx: np.ndarray, influence: float) -> np.ndarray:
+        """(R_i + d_i)^2 per collider in ``idx`` (bounding radius + influence), cached."""
+        key = (influence, idx.tobytes())
+        if key != self._reach_key:
             reach = self._rc.bound_radius[idx] + influence
-            self._reach_key, self._reach2 = key, (reach * reach)[:, None]
-        return gap @ _ONES3 < self._reach2  # squared distance sphere centre - AABB
+            self._reach_key, self._reach2_value = key, reach * reach
+        return self._reach2_value
 
     def distance(self, state: KinematicState, name: str) -> Distance:
         """Signed distance from robot geometry ``name`` to the nearest obstacle."""
@@ -154,56 +143,39 @@ class World:
         d, p_r, coal_normal, p = min((self._pairs.read(p) + (p,) for p in pairs),
                                      key=lambda r: r[0])
         g = p % len(self._geoms)
-        n = self._normals(np.array([d]), p_r[None], -coal_normal[None], [g])[0]
+        n = kernels.fix_normals(p_r[None], -coal_normal[None], np.array([g]), self._centre,
+                                _UP)[0]
         return Distance(name, self.obstacle_names[self._owner[g]], float(d), p_r,
                         p_r - d * n, n)
-
-    def _normals(self, d, P, N, geoms) -> np.ndarray:
-        """Unit normals (k, 3) from Coal's (negated); zero or NaN ones fall back."""
-        nn = (N * N) @ _ONES3
-        if nn.size and nn.min() > 0.25:  # the usual case (NaN fails the test too):
-            return N  # Coal's normals are unit already
-        N = N.copy()
-        for k in np.flatnonzero(~(nn > 0.25)):
-            v = P[k] - self._centre[geoms[k]]
-            nv = np.linalg.norm(v)
-            N[k] = v / nv if nv > 1e-12 else _UP
-        return N / np.linalg.norm(N, axis=1)[:, None]
 
     def distances(self, state: KinematicState, names: Sequence[str] | None = None,
                   influence: float = 1.0) -> Distances:
         """Every pair (robot geometry in ``names``, obstacle) with d < ``influence`` [m].
 
-        ``names`` defaults to every collider (CAPs, then modules). The broad phase (numpy)
-        skips pairs whose bounding sphere and obstacle-geom AABB are ``influence`` apart
-        or more; one ``pin.computeDistances`` call runs Coal on the rest. For an obstacle
+        ``names`` defaults to every collider (CAPs, then modules). The broad phase
+        (compiled) skips pairs whose bounding sphere and obstacle-geom AABB are ``influence``
+        apart or more; one ``pin.computeDistances`` call runs Coal on the rest. For an obstacle
         of several geoms, the row is its nearest geom.
         """
         rc = self.colliders(state.robot)
-        idx = self._all if names is None else [rc.collider_index(n) for n in names]
+        idx = self._all if names is None else np.array(
+            [rc.collider_index(n) for n in names], dtype=np.int64)
         if not len(idx):  # nothing to query
             z3 = np.zeros((0, 3))
             return Distances((), (), np.zeros(0), z3, z3, z3, np.zeros((0, state.robot.nv)))
-        self._pairs.update(state)
-        pairs = self._pairs.compute(self._near(idx, influence), idx)
-        pairs, d, P, N = self._pairs.read_many(pairs, influence)
-        if not len(pairs):
-            z3 = np.zeros((0, 3))
-            return Distances((), (), d, z3, z3, z3, np.zeros((0, state.robot.nv)))
-        collider, geom = np.divmod(pairs, len(self._geoms))
-        owner = self._owner_array[geom]
-        if self._compound:  # keep the nearest geom per (collider, obstacle)
-            best: dict[tuple[int, int], int] = {}
-            for k, key in enumerate(zip(collider.tolist(), owner.tolist(), strict=True)):
-                if key not in best or d[k] < d[best[key]]:
-                    best[key] = k
-            sel = sorted(best.values())
-            collider, geom, owner = collider[sel], geom[sel], owner[sel]
-            d, P, N = d[sel], P[sel], N[sel]
-        N = self._normals(d, P, -N, geom)  # Coal's normal points robot -> obstacle
-        return Distances(tuple(self._collider_names[collider].tolist()),
-                         tuple(self._obstacle_names[owner].tolist()), d, P,
-                         P - d[:, None] * N, N, self.jacobian_rows(state, collider, P, N))
+        work = self._pairs
+        work.update(state)
+        pairs = kernels.broad_phase(work.centres(self._all), idx, self._reach2(idx, influence),
+                                    self._box_centre, self._box_half, work.n_colliders,
+                                    work.mask)
+        work.run()
+        collider, _, owner, d, P, N, P_obstacle, J = kernels.gather(
+            work.read_many(pairs), pairs, influence, len(self._geoms), self._owner_array,
+            len(self.obstacles), self._compound, self._centre, _UP, state.data.J,
+            rc.support_mask)
+        names, obstacles = self._collider_name_list, self.obstacle_names
+        return Distances(tuple([names[i] for i in collider.tolist()]),
+                         tuple([obstacles[o] for o in owner.tolist()]), d, P, P_obstacle, N, J)
 
     def jacobian_rows(self, state: KinematicState, collider_idx: Sequence[int],
                       points: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -216,10 +188,8 @@ class World:
         rc = self.colliders(state.robot)
         if len(collider_idx) == 0:
             return np.zeros((0, state.robot.nv))
-        k = len(points)
-        outer = (points[:, :, None] * normals[:, None, :]).reshape(k, 9)
-        W = np.concatenate((normals, outer @ _CROSS), axis=1)  # [n, p x n]
-        return (W @ state.data.J) * rc.support_mask[np.asarray(collider_idx)]
+        return kernels.jacobian_rows(np.asarray(points, dtype=float), np.asarray(normals, dtype=float),
+                                     state.data.J, rc.support_mask[np.asarray(collider_idx)])
 
     def point_distance(self, point: np.ndarray) -> tuple[float, str]:
         """Distance [m] from a world point to the nearest obstacle surface (Coal), and that

@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from usm_qp.errors import TaskError
-from usm_qp.tasks.base import FeedbackTask, check_gain, check_vector
+from usm_qp.tasks.base import FeedbackTask, TaskRows, check_gain, check_vector, require_state
 
 
 def _check_rotation(name: str, R) -> np.ndarray:
@@ -77,6 +77,17 @@ class FramePosition(_FrameTask):
     def jacobian(self, state) -> np.ndarray:
         """J_pos = J_g,f(1:3) in world axes (eq. 4.12), 3 x nv."""
         return state.frame_jacobian(self.frame_index, "world")[:3].copy()
+
+    def rows(self, state=None) -> TaskRows:
+        """``J_pos zeta = p_dot_d + K (p_d - p)`` (eq. 3.4, 4.12), in one step.
+
+        J is a view of the state's cached frame Jacobian (a new array for every state
+        update, never Pinocchio's own memory), so the rows keep their values.
+        """
+        state = require_state(self.name, state)
+        J = state.frame_jacobian(self.frame_index, "world")[:3]
+        v = self.rate + self.gain * (self.desired - state.data.oMf[self.frame_index].translation)
+        return TaskRows.trusted(self.name, J, v, v, self.kind)
 
 
 class FrameOrientation(_FrameTask):

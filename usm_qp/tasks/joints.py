@@ -8,7 +8,15 @@ from __future__ import annotations
 import numpy as np
 
 from usm_qp.errors import TaskError
-from usm_qp.tasks.base import FeedbackTask, Task, TaskKind, TaskRows, check_gain, check_vector
+from usm_qp.tasks.base import (
+    FeedbackTask,
+    Task,
+    TaskKind,
+    TaskRows,
+    check_gain,
+    check_vector,
+    require_state,
+)
 
 
 def _joint_selector(nv: int) -> np.ndarray:
@@ -41,6 +49,12 @@ class JointPosture(FeedbackTask):
     def jacobian(self, state) -> np.ndarray:
         """[0_(n x 6)  I_n]: selects qdot from zeta."""
         return self._J
+
+    def rows(self, state=None) -> TaskRows:
+        """``qdot = qdot_d + K (q_d - q)`` (eq. 3.4), in one step."""
+        state = require_state(self.name, state)
+        v = self.rate + self.gain * (self.desired - state.q[7:])
+        return TaskRows.trusted(self.name, self._J, v, v, self.kind)
 
 
 class JointLimits(FeedbackTask):
