@@ -150,19 +150,22 @@ class StackRows(Sequence):
     level k owns rows ``offsets[k]:offsets[k+1]``, in the order of its LevelRows.
     """
 
-    def __init__(self, names: list[str], parts: list[list[TaskRows]], nv: int, packed):
-        self._names, self._parts, self.nv, self.packed = names, parts, nv, packed
-        self._levels: list[LevelRows | None] = [None] * len(parts)
+    def __init__(self, names: list[str], starts: list[int], flat: list[TaskRows], nv: int,
+                 packed):
+        self._names, self._starts, self._flat, self.nv = names, starts, flat, nv
+        self.packed = packed
+        self._levels: list[LevelRows | None] = [None] * len(names)
 
     def __len__(self) -> int:
-        return len(self._parts)
+        return len(self._names)
 
     def __getitem__(self, k):
         if isinstance(k, slice):
             return [self[i] for i in range(*k.indices(len(self)))]
         level = self._levels[k]
         if level is None:
-            level = self._levels[k] = _stack_rows(self._names[k], self._parts[k], self.nv)
+            parts = self._flat[self._starts[k]:self._starts[k + 1]]
+            level = self._levels[k] = _stack_rows(self._names[k], parts, self.nv)
         return level
 
 
@@ -208,6 +211,10 @@ class Stack:
         if not self.levels:
             raise TaskError("a stack needs at least one level")
         self._names = self.level_names()
+        self._tasks = [task for level in self.levels for task in level]
+        self._starts = [0]  # level k's tasks are _tasks[_starts[k]:_starts[k + 1]]
+        for level in self.levels:
+            self._starts.append(self._starts[-1] + len(level))
         self._layouts: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def __len__(self) -> int:
@@ -228,8 +235,7 @@ class Stack:
         ``nv`` (the size of zeta) comes from ``state.robot.nv``, else from ``nv``, else
         from the tasks' Jacobians, which must all agree.
         """
-        parts = [[task.rows(state) for task in level] for level in self.levels]
-        flat = [r for level in parts for r in level]
+        flat = [task.rows(state) for task in self._tasks]
         if state is not None:
             nv = state.robot.nv
         elif nv is None:
@@ -237,10 +243,10 @@ class Stack:
             if len(widths) != 1:
                 raise TaskError(f"stack: task Jacobians have different widths {sorted(widths)}")
             nv = widths.pop()
-        key = tuple([(r.J.shape, r.kind is TaskKind.EQUALITY) for r in flat])
+        key = tuple([(r.J.shape, r.kind) for r in flat])
         layout = self._layouts.get(key)
         if layout is None:
-            layout = self._layout(parts, flat, nv, key)
+            layout = self._layout(flat, nv, key)
         if len(flat) == 1:
             r = flat[0]
             J, lower, upper = (np.array(r.J, dtype=np.float64, order="C"),  # writable
@@ -248,11 +254,12 @@ class Stack:
                                np.array(r.upper, dtype=np.float64))
         else:  # TaskRows hold float64 arrays: the concatenations are C-contiguous float64
             J = np.concatenate([r.J for r in flat])
-            lower = np.concatenate([r.lower for r in flat])
-            upper = np.concatenate([r.upper for r in flat])
-        return StackRows(self._names, parts, nv, (J, lower, upper, *layout))
+            bounds = np.concatenate([r.lower for r in flat] + [r.upper for r in flat])
+            m = J.shape[0]
+            lower, upper = bounds[:m], bounds[m:]
+        return StackRows(self._names, self._starts, flat, nv, (J, lower, upper, *layout))
 
-    def _layout(self, parts, flat, nv: int, key) -> tuple[np.ndarray, np.ndarray]:
+    def _layout(self, flat, nv: int, key) -> tuple[np.ndarray, np.ndarray]:
         """(equality, offsets) of one shape of the stack's rows, checked and cached.
 
         Every array a kernel reads stays writable: numba compiles read-only arrays as
@@ -263,8 +270,9 @@ class Stack:
                                 f"expected nv = {nv}")
         equality = np.array([r.kind is TaskKind.EQUALITY for r in flat for _ in
                              range(r.J.shape[0])], dtype=np.bool_)
-        offsets = np.zeros(len(parts) + 1, dtype=np.int64)
-        np.cumsum([sum(r.J.shape[0] for r in level) for level in parts], out=offsets[1:])
+        offsets = np.zeros(len(self._starts), dtype=np.int64)
+        np.cumsum([sum(r.J.shape[0] for r in flat[a:b]) for a, b in
+                   zip(self._starts, self._starts[1:], strict=False)], out=offsets[1:])
         if len(self._layouts) >= 64:  # tasks that switch rows on and off: keep it bounded
             self._layouts.clear()
         self._layouts[key] = (equality, offsets)

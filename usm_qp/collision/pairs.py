@@ -98,6 +98,7 @@ class PairWorkspace:
         }
         self._epa_pair = np.zeros(len(self.results), dtype=bool)
         self._epa_pair[list(self.epa)] = True
+        self.no_epa = np.zeros(len(self.results), dtype=bool)
         self._rows = self._map_results()
 
     def _map_results(self) -> np.ndarray | None:
@@ -165,15 +166,20 @@ class PairWorkspace:
             d, r = self._epa_check(p, d, r)
         return d, r.getNearestPoint1(), r.normal.copy()
 
+    @property
+    def result_rows(self) -> np.ndarray | None:
+        """The live read-only (pairs, 7) map [d, Coal normal (robot -> obstacle), point 1]
+        of every pair's result, or None (layout not verified: use :meth:`read_many`)."""
+        return self._rows
+
+    @property
+    def epa_pairs(self) -> np.ndarray:
+        """Per pair: a CAP against a cylinder, whose depth :meth:`read` corrects when d < 0."""
+        return self._epa_pair
+
     def read_many(self, pairs: np.ndarray) -> np.ndarray:
-        """Rows [d, Coal normal (robot -> obstacle), point 1] (k, 7) of ``pairs``, from the
-        result map when there is one (one Python call per pair otherwise, and for a CAP
-        inside a cylinder, whose depth _epa_check corrects)."""
-        if self._rows is not None:
-            rows = self._rows[pairs]  # (k, 7) copy
-            inside = rows[:, 0] < 0.0
-            if not (inside.any() and self._epa_pair[pairs[inside]].any()):
-                return rows
+        """Rows [d, Coal normal (robot -> obstacle), point 1] (k, 7) of ``pairs``, one
+        :meth:`read` per pair (the depth of a CAP inside a cylinder corrected)."""
         out = np.empty((len(pairs), 7))
         for k, p in enumerate(pairs.tolist()):
             d, point, normal = self.read(p)

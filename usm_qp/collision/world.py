@@ -51,24 +51,48 @@ class Distance:
     normal: np.ndarray  # (3,) unit, obstacle -> robot
 
 
-@dataclass(frozen=True)
 class Distances:
     """Every (robot geometry, obstacle) pair closer than the influence distance.
 
     Row i: ``geometries[i]`` against ``obstacles[i]``; ``J[i]`` is the distance Jacobian
-    row n_i^T J_p(point_robot_i) (nv,), so ``d_dot = J zeta``.
+    row n_i^T J_p(point_robot_i) (nv,), so ``d_dot = J zeta``. The rows' collider and
+    obstacle indices are kept (``collider_index``, ``obstacle_index``); the name tuples
+    are built when first read (a control loop reads only the arrays).
     """
 
-    geometries: tuple[str, ...]
-    obstacles: tuple[str, ...]
-    distance: np.ndarray  # (k,) [m]
-    point_robot: np.ndarray  # (k, 3)
-    point_obstacle: np.ndarray  # (k, 3)
-    normal: np.ndarray  # (k, 3)
-    J: np.ndarray  # (k, nv)
+    __slots__ = ("distance", "point_robot", "point_obstacle", "normal", "J",
+                 "collider_index", "obstacle_index", "_names", "_geometries", "_obstacles")
+
+    def __init__(self, collider_index: np.ndarray, obstacle_index: np.ndarray,
+                 distance: np.ndarray, point_robot: np.ndarray, point_obstacle: np.ndarray,
+                 normal: np.ndarray, J: np.ndarray, names: tuple[list[str], list[str]]):
+        self.collider_index, self.obstacle_index = collider_index, obstacle_index
+        self.distance = distance  # (k,) [m]
+        self.point_robot = point_robot  # (k, 3)
+        self.point_obstacle = point_obstacle  # (k, 3)
+        self.normal = normal  # (k, 3), unit, obstacle -> robot
+        self.J = J  # (k, nv)
+        self._names = names  # (collider names, obstacle names) of the world
+        self._geometries = self._obstacles = None
+
+    @property
+    def geometries(self) -> tuple[str, ...]:
+        """Robot collider (CAP site or module name) of each row."""
+        if self._geometries is None:
+            names = self._names[0]
+            self._geometries = tuple([names[i] for i in self.collider_index.tolist()])
+        return self._geometries
+
+    @property
+    def obstacles(self) -> tuple[str, ...]:
+        """Obstacle name of each row."""
+        if self._obstacles is None:
+            names = self._names[1]
+            self._obstacles = tuple([names[i] for i in self.obstacle_index.tolist()])
+        return self._obstacles
 
     def __len__(self) -> int:
-        return len(self.geometries)
+        return self.distance.shape[0]
 
     def __iter__(self):
         return (self.item(i) for i in range(len(self)))
@@ -122,7 +146,7 @@ class World:
             self._pairs = PairWorkspace(rc, self._geoms, self.tolerance)
             self._rc, self._robot = rc, robot
             self._all = np.arange(len(rc.names), dtype=np.int64)
-            self._collider_name_list = list(rc.names)
+            self._names = (list(rc.names), list(self.obstacle_names))
             self._reach_key = None
         return self._rc
 
@@ -161,21 +185,25 @@ class World:
         idx = self._all if names is None else np.array(
             [rc.collider_index(n) for n in names], dtype=np.int64)
         if not len(idx):  # nothing to query
-            z3 = np.zeros((0, 3))
-            return Distances((), (), np.zeros(0), z3, z3, z3, np.zeros((0, state.robot.nv)))
+            z3, none = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+            return Distances(none, none, np.zeros(0), z3, z3, z3,
+                             np.zeros((0, state.robot.nv)), self._names)
         work = self._pairs
         work.update(state)
         pairs = kernels.broad_phase(work.centres(self._all), idx, self._reach2(idx, influence),
                                     self._box_centre, self._box_half, work.n_colliders,
                                     work.mask)
         work.run()
-        collider, _, owner, d, P, N, P_obstacle, J = kernels.gather(
-            work.read_many(pairs), pairs, influence, len(self._geoms), self._owner_array,
-            len(self.obstacles), self._compound, self._centre, _UP, state.data.J,
-            rc.support_mask)
-        names, obstacles = self._collider_name_list, self.obstacle_names
-        return Distances(tuple([names[i] for i in collider.tolist()]),
-                         tuple([obstacles[o] for o in owner.tolist()]), d, P, P_obstacle, N, J)
+        args = (pairs, influence, len(self._geoms), self._owner_array, len(self.obstacles),
+                self._compound, self._centre, _UP, state.data.J, rc.support_mask)
+        if work.result_rows is not None:  # Coal's results read in place
+            done, *rows = kernels.gather(work.result_rows, pairs, work.epa_pairs, *args)
+            if done:
+                return Distances(*rows, self._names)
+        # no result map, or a CAP inside a cylinder (PairWorkspace.read corrects its depth)
+        _, *rows = kernels.gather(work.read_many(pairs), np.arange(pairs.size),
+                                  work.no_epa, *args)
+        return Distances(*rows, self._names)
 
     def jacobian_rows(self, state: KinematicState, collider_idx: Sequence[int],
                       points: np.ndarray, normals: np.ndarray) -> np.ndarray:

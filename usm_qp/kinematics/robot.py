@@ -11,6 +11,8 @@ kinematics, computed once and shared by every task (model apart from data).
 
 from __future__ import annotations
 
+import math
+
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cached_property
@@ -194,7 +196,8 @@ class Robot:
         q = np.asarray(q, dtype=float)
         if q.shape != (self.nq,):
             raise ValueError(f"configuration has shape {q.shape}, expected ({self.nq},)")
-        if not np.all(np.isfinite(q)):
+        # q @ q is finite iff every entry is (unless it overflows: then check each entry)
+        if not math.isfinite(q @ q) and not np.all(np.isfinite(q)):
             raise ValueError("configuration contains NaN or inf")
         return q
 
