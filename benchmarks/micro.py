@@ -297,44 +297,40 @@ def targets(rows: list[tuple[Case, float, float | None]]) -> str:
     return "\n".join(lines)
 
 
-WHY = """## What dominates (profiled with cProfile, each call timed with timeit)
+WHY = """## What dominates, and what was done about it
 
-Every matrix here is at most 14 wide, so a tick is a few dozen numpy / LAPACK calls whose
-cost is their call overhead (0.5-1.5 us each, ~2 us through scipy's LAPACK wrappers), not
-their arithmetic. Measured per call on this machine:
+Every matrix here is at most 14 wide, so in numpy a tick was a few dozen calls whose
+cost is their ~1 us call overhead, not their arithmetic (the previous version of this
+page: HQP daqp 127.8 us = 1.31x pink, SRMTP 120.2 us, collision step 56 us). The hot
+paths now run compiled (numba, `usm_qp/jit.py`), one call per tick or per QP:
 
-- **HQP (daqp)**, ~77 us for the solve timed alone: three SVDs (`dgesvd`, ~7 % faster
-  than `dgesdd` at these sizes: the null-space bases of the end-effector and rear levels,
-  3x14 and 3x11, ~4 us each, and the minimum-norm solution of the posture level, 8x8,
-  ~8 us; that matrix is rank 7, so a Cholesky / QR shortcut does not apply), one daqp QP
-  at the end-effector level (the collision row blocks it; ~5 us in daqp, ~12 us with
-  building H and the bounds), feasibility checks against the kept rows (Python floats:
-  ~1.5 us each), and the bookkeeping of the cascade (products with zeta are skipped while
-  it is still zero). Per level: collision rows ~9 us, end effector ~29 us, rear ~16 us,
-  posture ~20 us. pink evaluates three tasks and solves one QP.
-- **SRMTP**, ~70 us for the solve timed alone: the thesis' activation rule (eq. 4.19)
-  activates the blocking collision row after the end-effector level and recomputes from
-  level 1: two passes, four damped pseudoinverses (`dposv`, ~3 us each; a closed form for
-  the one-row level), three null-space SVDs (~6-8 us each with the products by Z) and six
-  activation checks (~1.7 us each); the rest is the Python of the restart loop.
-- **Rows** (~30 us with the kinematics): three FramePosition-like tasks at ~3.5 us each
-  (Jacobian lookup and copy, feedback law), the collision-like rows ~6.5 us, and stacking
-  the levels ~5.5 us (~1.2 us per one-task level; a per-shape template of the LevelRows
-  fields measured no faster).
-- **Collision step** (~38 us timed alone on one configuration): Coal's narrow phase for
-  the pairs the broad phase keeps (`pin.computeDistances`, C++) ~5-10 us; the numpy broad
-  phase (bounding sphere vs obstacle AABB, 12 x 8 pairs, squared in place and summed by
-  one matrix product) ~6.5 us; reading the results through the verified memory map of
-  Coal's results ~5.5 us (it was ~35 us with one Python call per pair); the distance
-  Jacobian rows ~7 us; assembling `Distances` the rest. The broad phase keeps ~80 % of its
-  pairs for the narrow phase, so a tighter test would not save much; reaching 30 us would
-  need the broad phase and the Jacobian rows in compiled code. Here, between the IK
-  cases, the step is ~15-20 us slower than timed alone (`benchmarks/collision.py`).
-- **Not exact enough** for the 1e-8 property tests, so not used: the eigenvalues of the
-  Gram matrix J J^T (they square the condition number, so a rank cut at 1e-9 sigma_max
-  cannot be read off them) and LAPACK's `dgelsy` (pivoted QR, ~4 us instead of ~8 us for
-  the posture level, but its rank cut is relative only and estimated, unlike
-  RANK_TOL * max(1, sigma_max) on singular values)."""
+- **SRMTP** (`usm_qp/resolutions/kernels.py: srmtp_solve`): the whole eq. 3.5 cascade
+  with the eq. 4.19 activation restart in one call. The augmented projectors are kept as
+  matrices, N_k = N_(k-1) - R R^T with R an orthonormal basis of the row space of
+  J_k N_(k-1), from a one-sided Jacobi SVD of the (14 x 3) transpose: ~1 us, where
+  LAPACK's gesdd costs ~2 us of fixed overhead even on a 3 x 3 and ~4 us on 3 x 13.
+- **HQP** (`hqp_step`): the cascade runs compiled and returns only to hand a level's QP
+  to the back-end (here one daqp call, at the end-effector level that the collision row
+  blocks) and resume. Null-space bases: Householder QR of J^T (complete Q) and a Jacobi
+  SVD of the small triangle; the posture level's 8 x 8 rank-7 least squares is a Jacobi
+  SVD (~6 us; gesdd ~9 us).
+- **Rows**: `Stack.evaluate` packs every task's rows in one concatenation (J, then both
+  bounds) with the per-shape layout (equality flags, level offsets) cached; LevelRows are
+  built only when read (reports, the weighted QP). FramePosition and JointPosture build
+  their rows in one step.
+- **Collision step** (`usm_qp/collision/kernels.py`): the broad phase writes Pinocchio's
+  active-pair mask directly and one `gather` kernel reads Coal's results in place (the
+  verified memory map), fixes degenerate normals and writes the Jacobian rows into one
+  array; name tuples of `Distances` are built when first read. What is left is Coal's
+  narrow phase: `pin.computeDistances` on ~20-35 pairs, ~10 us when the configuration
+  repeats (GJK starts from the previous witness) and ~22 us when, as here, the 20
+  configurations take turns. GJK's Nesterov / Polyak variants and cached guesses
+  measured no faster; the broad phase already keeps ~90 % true pairs within d_i.
+- **Not used**: the eigenvalues of the Gram matrix J J^T (they square the condition
+  number, so the rank cut at 1e-9 sigma_max cannot be read off them) and LAPACK's
+  `dgelsy` (its rank cut is relative and estimated, unlike RANK_TOL * max(1, sigma_max)
+  on singular values). The Jacobi and Householder routines are checked against numpy's
+  SVD in tests/test_kernels.py."""
 
 
 def _machine() -> str:

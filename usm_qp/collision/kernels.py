@@ -44,14 +44,17 @@ def broad_phase(centres, idx, reach2, box_centre, box_half, offset, mask):
 
 
 @jit
-def _fix_normal(p, n, centre, up):
-    """In place: a degenerate normal (|n|^2 < NORMAL_MIN2 or NaN) becomes the direction
-    from the obstacle geom's centre to the robot's witness point p, or ``up``."""
-    if n[0] ** 2 + n[1] ** 2 + n[2] ** 2 > NORMAL_MIN2:  # NaN fails the test too
+def _fix_normal(P, N, r, centre, g, up):
+    """In place: a degenerate normal N[r] (|n|^2 < NORMAL_MIN2 or NaN) becomes the
+    direction from obstacle geom g's centre to the robot's witness point P[r], or ``up``."""
+    if N[r, 0] ** 2 + N[r, 1] ** 2 + N[r, 2] ** 2 > NORMAL_MIN2:  # NaN fails the test too
         return
-    v = p - centre
-    norm = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
-    n[:] = v / norm if norm > 1e-12 else up
+    v0, v1, v2 = P[r, 0] - centre[g, 0], P[r, 1] - centre[g, 1], P[r, 2] - centre[g, 2]
+    norm = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    if norm > 1e-12:
+        N[r, 0], N[r, 1], N[r, 2] = v0 / norm, v1 / norm, v2 / norm
+    else:
+        N[r, 0], N[r, 1], N[r, 2] = up[0], up[1], up[2]
 
 
 @jit
@@ -60,17 +63,19 @@ def fix_normals(P, N, geom, centre, up):
     degenerate ones replaced (:func:`_fix_normal`)."""
     out = N.copy()
     for r in range(N.shape[0]):
-        _fix_normal(P[r], out[r], centre[geom[r]], up)
+        _fix_normal(P, out, r, centre, geom[r], up)
     return out
 
 
 @jit
-def _jacobian_row(p, n, J, support, out):
-    """out = n^T J_p(p): [n; p x n]^T [v; w] on the collider's support columns."""
-    w0, w1, w2 = p[1] * n[2] - p[2] * n[1], p[2] * n[0] - p[0] * n[2], p[0] * n[1] - p[1] * n[0]
+def _jacobian_row(P, N, r, J, support, s, out):
+    """out[r] = n^T J_p(p) for p = P[r], n = N[r]: [n; p x n]^T [v; w] on the support
+    columns support[s] (indices, not row views: a view costs a reference count)."""
+    px, py, pz, nx, ny, nz = P[r, 0], P[r, 1], P[r, 2], N[r, 0], N[r, 1], N[r, 2]
+    w0, w1, w2 = py * nz - pz * ny, pz * nx - px * nz, px * ny - py * nx  # p x n
     for c in range(J.shape[1]):
-        out[c] = support[c] * (n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c]
-                               + w0 * J[3, c] + w1 * J[4, c] + w2 * J[5, c])
+        out[r, c] = support[s, c] * (nx * J[0, c] + ny * J[1, c] + nz * J[2, c]
+                                     + w0 * J[3, c] + w1 * J[4, c] + w2 * J[5, c])
 
 
 @jit
@@ -80,7 +85,7 @@ def jacobian_rows(P, N, J, support):
     collider's support mask (k, nv)."""
     rows = np.empty((P.shape[0], J.shape[1]))
     for r in range(P.shape[0]):
-        _jacobian_row(P[r], N[r], J, support[r], rows[r])
+        _jacobian_row(P, N, r, J, support, r, rows)
     return rows
 
 
@@ -92,10 +97,11 @@ def gather(results, rows, epa, pairs, below, n_geoms, owner, n_obstacles, compou
     ``results[rows[r]]`` = [signed distance, Coal normal (robot -> obstacle), robot
     witness point] of pair ``pairs[r]``. Keeps the pairs with d < ``below`` and, for an
     obstacle of several geoms (``compound``), the nearest geom per (collider, obstacle).
-    Returns (done, collider indices, obstacle indices, d, robot points, unit normals
-    obstacle -> robot, obstacle points p - d n, distance Jacobian rows); done is False,
-    with empty rows, when a kept pair is marked in ``epa`` and penetrates (its depth must
-    be corrected first, see PairWorkspace.read).
+    Returns (done, I, F): I (n, 2) = [collider, obstacle] indices per kept row, F (n,
+    10 + nv) = [d, robot point, unit normal obstacle -> robot, obstacle point p - d n,
+    distance Jacobian row] (one array each: returning arrays costs more than filling
+    them); done is False, with no rows, when a kept pair is marked in ``epa`` and
+    penetrates (its depth must be corrected first, see PairWorkspace.read).
     """
     k = pairs.size
     nv = J.shape[1]
@@ -107,8 +113,7 @@ def gather(results, rows, epa, pairs, below, n_geoms, owner, n_obstacles, compou
         if not d < below:
             continue
         if d < 0.0 and epa[pairs[r]]:
-            return (False, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0),
-                    np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, nv)))
+            return False, np.zeros((0, 2), np.int64), np.zeros((0, 10 + nv))
         if not compound:
             keep[r] = True
             continue
@@ -127,26 +132,23 @@ def gather(results, rows, epa, pairs, below, n_geoms, owner, n_obstacles, compou
     for r in range(k):
         if keep[r]:
             n += 1
-    colliders = np.empty(n, np.int64)
-    obstacles = np.empty(n, np.int64)
-    dist = np.empty(n)
-    P = np.empty((n, 3))
-    N = np.empty((n, 3))
-    P_obstacle = np.empty((n, 3))
-    Jrows = np.empty((n, nv))
+    idx_out = np.empty((n, 2), np.int64)
+    F = np.empty((n, 10 + nv))
+    P = F[:, 1:4]
+    N = F[:, 4:7]
     j = 0
     for r in range(k):
         if not keep[r]:
             continue
         row, geom = rows[r], pairs[r] % n_geoms
-        colliders[j], obstacles[j] = pairs[r] // n_geoms, owner[geom]
-        d = dist[j] = results[row, 0]
+        idx_out[j, 0], idx_out[j, 1] = pairs[r] // n_geoms, owner[geom]
+        d = F[j, 0] = results[row, 0]
         for c in range(3):
             N[j, c] = -results[row, 1 + c]
             P[j, c] = results[row, 4 + c]
-        _fix_normal(P[j], N[j], centre[geom], up)
+        _fix_normal(P, N, j, centre, geom, up)
         for c in range(3):
-            P_obstacle[j, c] = P[j, c] - d * N[j, c]
-        _jacobian_row(P[j], N[j], J, support[colliders[j]], Jrows[j])
+            F[j, 7 + c] = P[j, c] - d * N[j, c]
+        _jacobian_row(P, N, j, J, support, idx_out[j, 0], F[:, 10:])
         j += 1
-    return True, colliders, obstacles, dist, P, N, P_obstacle, Jrows
+    return True, idx_out, F

@@ -153,7 +153,7 @@ class World:
     # -- queries ---------------------------------------------------------------------
     def _reach2(self, idx: np.ndarray, influence: float) -> np.ndarray:
         """(R_i + d_i)^2 per collider in ``idx`` (bounding radius + influence), cached."""
-        key = (influence, idx.tobytes())
+        key = (influence, None if idx is self._all else idx.tobytes())
         if key != self._reach_key:
             reach = self._rc.bound_radius[idx] + influence
             self._reach_key, self._reach2_value = key, reach * reach
@@ -196,14 +196,14 @@ class World:
         work.run()
         args = (pairs, influence, len(self._geoms), self._owner_array, len(self.obstacles),
                 self._compound, self._centre, _UP, state.data.J, rc.support_mask)
+        done = False
         if work.result_rows is not None:  # Coal's results read in place
-            done, *rows = kernels.gather(work.result_rows, pairs, work.epa_pairs, *args)
-            if done:
-                return Distances(*rows, self._names)
-        # no result map, or a CAP inside a cylinder (PairWorkspace.read corrects its depth)
-        _, *rows = kernels.gather(work.read_many(pairs), np.arange(pairs.size),
-                                  work.no_epa, *args)
-        return Distances(*rows, self._names)
+            done, index, F = kernels.gather(work.result_rows, pairs, work.epa_pairs, *args)
+        if not done:  # no result map, or a CAP inside a cylinder (read corrects its depth)
+            _, index, F = kernels.gather(work.read_many(pairs), np.arange(pairs.size),
+                                     work.no_epa, *args)
+        return Distances(index[:, 0], index[:, 1], F[:, 0], F[:, 1:4], F[:, 7:10], F[:, 4:7],
+                         F[:, 10:], self._names)
 
     def jacobian_rows(self, state: KinematicState, collider_idx: Sequence[int],
                       points: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -216,8 +216,10 @@ class World:
         rc = self.colliders(state.robot)
         if len(collider_idx) == 0:
             return np.zeros((0, state.robot.nv))
-        return kernels.jacobian_rows(np.asarray(points, dtype=float), np.asarray(normals, dtype=float),
-                                     state.data.J, rc.support_mask[np.asarray(collider_idx)])
+        points = np.ascontiguousarray(points, dtype=float)
+        normals = np.ascontiguousarray(normals, dtype=float)
+        return kernels.jacobian_rows(points, normals, state.data.J,
+                                     rc.support_mask[np.asarray(collider_idx)])
 
     def point_distance(self, point: np.ndarray) -> tuple[float, str]:
         """Distance [m] from a world point to the nearest obstacle surface (Coal), and that

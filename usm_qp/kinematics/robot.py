@@ -12,7 +12,6 @@ kinematics, computed once and shared by every task (model apart from data).
 from __future__ import annotations
 
 import math
-
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cached_property
