@@ -51,6 +51,10 @@ class Distance:
     normal: np.ndarray  # (3,) unit, obstacle -> robot
 
 
+def _named(names: list[str], index: np.ndarray) -> tuple[str, ...]:
+    return tuple([names[i] for i in index.tolist()])
+
+
 class Distances:
     """Every (robot geometry, obstacle) pair closer than the influence distance.
 
@@ -79,16 +83,14 @@ class Distances:
     def geometries(self) -> tuple[str, ...]:
         """Robot collider (CAP site or module name) of each row."""
         if self._geometries is None:
-            names = self._names[0]
-            self._geometries = tuple([names[i] for i in self.collider_index.tolist()])
+            self._geometries = _named(self._names[0], self.collider_index)
         return self._geometries
 
     @property
     def obstacles(self) -> tuple[str, ...]:
         """Obstacle name of each row."""
         if self._obstacles is None:
-            names = self._names[1]
-            self._obstacles = tuple([names[i] for i in self.obstacle_index.tolist()])
+            self._obstacles = _named(self._names[1], self.obstacle_index)
         return self._obstacles
 
     def __len__(self) -> int:

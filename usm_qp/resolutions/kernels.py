@@ -57,24 +57,6 @@ def _rows(J, values, eq, active, bound, a, b):
 
 
 @jit
-def _equalities(J, values, eq, a, b):
-    """Level rows a..b that are equalities, with their targets."""
-    r = 0
-    for i in range(a, b):
-        if eq[i]:
-            r += 1
-    Jk = np.empty((r, J.shape[1]))
-    vk = np.empty(r)
-    j = 0
-    for i in range(a, b):
-        if eq[i]:
-            Jk[j] = J[i]
-            vk[j] = values[i]
-            j += 1
-    return Jk, vk
-
-
-@jit
 def damped_pinv_apply(Jk, vk, damping):
     """J^dagger v, J^dagger = J^T (J J^T + lambda^2 I)^-1 (thesis eq. 3.3, 3.5); exact
     minimum-norm pseudoinverse (rank cut above) when ``damping = 0``."""
@@ -474,6 +456,7 @@ def hqp_step(J, lo, hi, eq, offs, damping, start, x, failed, iv, zeta, Zt, basis
         zeta[:] = 0.0
         fv[:] = 0.0
     k = iv[K]
+    no_active = np.zeros(J.shape[0], np.bool_)  # the HQP activates no rows (_rows)
     if iv[QN] >= 0 and k < L:  # resume the level that waited for a QP
         t0 = monotonic(clock)
         if failed:
@@ -498,7 +481,7 @@ def hqp_step(J, lo, hi, eq, offs, damping, start, x, failed, iv, zeta, Zt, basis
         cand = zeta.copy()
         iv[NB] = -1
         if n_eq and width:
-            Jk, vk = _equalities(J, lo, eq, a, b)
+            Jk, vk = _rows(J, lo, eq, no_active, lo, a, b)  # the equality rows
             A = _project(Zt, nz, Jk)
             r = vk if iv[ZERO] else vk - Jk @ zeta
             U, s, Vt = decompose(A, not last)
