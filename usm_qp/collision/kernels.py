@@ -1,8 +1,10 @@
 """Compiled parts of the collision step (usm_qp.jit): broad phase, result rows, Jacobians.
 
-Coal's narrow phase runs in C++ (``pin.computeDistances``); what surrounds it here was
-~25 us of numpy calls per step on 12 colliders x 8 obstacle geoms and is one kernel
-call each side of it.
+Coal's narrow phase runs in C++ (``pin.computeDistances``); what surrounds it is one
+kernel call each side of it (the broad phase writes Pinocchio's active-pair mask, the
+gather reads Coal's results in place and returns the step's rows as one array), because
+at ~20 pairs a step the cost of a kernel is its call: ~0.05 us per argument and ~0.35 us
+per array returned, against ~30 ns of arithmetic per pair.
 """
 
 from __future__ import annotations
@@ -12,143 +14,209 @@ import numpy as np
 from usm_qp.jit import jit
 
 NORMAL_MIN2 = 0.25  # a Coal normal with |n|^2 below this (or NaN) is degenerate
+UP = (0.0, 0.0, 1.0)  # last resort for a degenerate normal (world +z)
+COLUMNS = 12  # F columns before the Jacobian row (see gather)
 
 
 @jit
-def broad_phase(centres, idx, reach2, box_centre, box_half, offset, mask):
-    """Mark in ``mask[i, offset + g]`` the pairs (collider idx[a], obstacle geom g) whose
-    bounding sphere (centre, radius) is within the influence distance of the geom's
-    world AABB (``reach2[a] = (radius + d_i)^2``); their pair indices i * G + g.
+def segment_distance2(P, a, i, Q, b, j):
+    """Squared distance between the segments P[a, i:i+3] + s P[a, i+3:i+6] and
+    Q[b, j:j+3] + t Q[b, j+3:j+6] (s, t in [0, 1]; a zero direction is a point).
 
-    Rows of colliders not in ``idx`` are cleared.
+    The closest-point parameters are Ericson's (Real-Time Collision Detection, 5.1.9):
+    the unconstrained minimiser, clamped in s, then t, then s again."""
+    u0, u1, u2 = P[a, i + 3], P[a, i + 4], P[a, i + 5]
+    v0, v1, v2 = Q[b, j + 3], Q[b, j + 4], Q[b, j + 5]
+    r0, r1, r2 = P[a, i] - Q[b, j], P[a, i + 1] - Q[b, j + 1], P[a, i + 2] - Q[b, j + 2]
+    uu = u0 * u0 + u1 * u1 + u2 * u2
+    vv = v0 * v0 + v1 * v1 + v2 * v2
+    f = v0 * r0 + v1 * r1 + v2 * r2
+    s = t = 0.0
+    if uu <= 1e-18:
+        if vv > 1e-18:
+            t = min(max(f / vv, 0.0), 1.0)
+    else:
+        c = u0 * r0 + u1 * r1 + u2 * r2
+        if vv <= 1e-18:
+            s = min(max(-c / uu, 0.0), 1.0)
+        else:
+            uv = u0 * v0 + u1 * v1 + u2 * v2
+            denom = uu * vv - uv * uv
+            if denom > 1e-18 * uu * vv:  # not parallel
+                s = min(max((uv * f - c * vv) / denom, 0.0), 1.0)
+            t = (uv * s + f) / vv
+            if t < 0.0:
+                t = 0.0
+                s = min(max(-c / uu, 0.0), 1.0)
+            elif t > 1.0:
+                t = 1.0
+                s = min(max((uv - c) / uu, 0.0), 1.0)
+    d0 = r0 + s * u0 - t * v0
+    d1 = r1 + s * u1 - t * v1
+    d2 = r2 + s * u2 - t * v2
+    return d0 * d0 + d1 * d1 + d2 * d2
+
+
+@jit
+def broad_phase(placements, idx, bounds, influence, obstacles, mask, pairs):
+    """Mark in ``mask[i, k + g]`` (k colliders = rows of ``placements``) the pairs
+    (collider idx[a], obstacle geom g) that may be closer than ``influence``; their pair
+    indices i * G + g go to ``pairs[:count]``. Returns count. Rows of colliders not in
+    ``idx`` are cleared.
+
+    ``placements[i]`` = [R (column-major), t] of collider i; ``bounds[i]`` = [bounding
+    sphere radius, capsule half-length along local z, capsule radius]; ``obstacles[g]`` =
+    [world AABB centre (3), half sizes (3), bounding capsule axis a (3), b - a (3),
+    radius].
+    A pair is kept when both lower bounds of its distance are below ``influence``: sphere
+    to AABB (cheap, rejects most pairs) and capsule to capsule (a segment-segment
+    distance, tight beside long cylinders). Both bounds round down by 1e-9 (1 + d_i).
     """
-    G = box_centre.shape[0]
-    if idx.size != centres.shape[0]:
-        mask[:centres.shape[0], offset:offset + G] = False
-    pairs = np.empty(idx.size * G, np.int64)
+    k, G = placements.shape[0], obstacles.shape[0]
+    if idx.size != k:
+        mask[:k, k:k + G] = False
+    slack = 1e-9 * (1.0 + influence)
+    axis = np.empty((1, 6))  # the collider capsule's axis: start, direction
     count = 0
     for a in range(idx.size):
         i = idx[a]
+        reach = bounds[i, 0] + influence + slack
+        reach2 = reach * reach
+        c0, c1, c2 = placements[i, 9], placements[i, 10], placements[i, 11]
+        h = bounds[i, 1]
+        for c in range(3):  # centre - h z to centre + h z
+            axis[0, 3 + c] = 2.0 * h * placements[i, 6 + c]
+            axis[0, c] = placements[i, 9 + c] - h * placements[i, 6 + c]
         for g in range(G):
             d2 = 0.0
-            for c in range(3):
-                gap = abs(centres[i, c] - box_centre[g, c]) - box_half[g, c]
-                if gap > 0.0:
-                    d2 += gap * gap
-            near = d2 < reach2[a]
-            mask[i, offset + g] = near
+            gap = abs(c0 - obstacles[g, 0]) - obstacles[g, 3]
+            if gap > 0.0:
+                d2 += gap * gap
+            gap = abs(c1 - obstacles[g, 1]) - obstacles[g, 4]
+            if gap > 0.0:
+                d2 += gap * gap
+            gap = abs(c2 - obstacles[g, 2]) - obstacles[g, 5]
+            if gap > 0.0:
+                d2 += gap * gap
+            near = d2 < reach2
+            if near:
+                reach = bounds[i, 2] + obstacles[g, 12] + influence + slack
+                near = segment_distance2(axis, 0, 0, obstacles, g, 6) < reach * reach
+            mask[i, k + g] = near
             if near:
                 pairs[count] = i * G + g
                 count += 1
-    return pairs[:count]
+    return count
 
 
 @jit
-def _fix_normal(P, N, r, centre, g, up):
-    """In place: a degenerate normal N[r] (|n|^2 < NORMAL_MIN2 or NaN) becomes the
-    direction from obstacle geom g's centre to the robot's witness point P[r], or ``up``."""
-    if N[r, 0] ** 2 + N[r, 1] ** 2 + N[r, 2] ** 2 > NORMAL_MIN2:  # NaN fails the test too
+def _fix_normal(A, r, pc, nc, centre, g):
+    """In place: a degenerate normal A[r, nc:nc + 3] (|n|^2 < NORMAL_MIN2 or NaN) becomes
+    the direction from obstacle geom g's centre to the robot's witness point A[r, pc:pc +
+    3], or UP."""
+    if A[r, nc] ** 2 + A[r, nc + 1] ** 2 + A[r, nc + 2] ** 2 > NORMAL_MIN2:  # NaN fails too
         return
-    v0, v1, v2 = P[r, 0] - centre[g, 0], P[r, 1] - centre[g, 1], P[r, 2] - centre[g, 2]
+    v0, v1, v2 = A[r, pc] - centre[g, 0], A[r, pc + 1] - centre[g, 1], A[r, pc + 2] - centre[g, 2]
     norm = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     if norm > 1e-12:
-        N[r, 0], N[r, 1], N[r, 2] = v0 / norm, v1 / norm, v2 / norm
+        A[r, nc], A[r, nc + 1], A[r, nc + 2] = v0 / norm, v1 / norm, v2 / norm
     else:
-        N[r, 0], N[r, 1], N[r, 2] = up[0], up[1], up[2]
+        A[r, nc], A[r, nc + 1], A[r, nc + 2] = UP[0], UP[1], UP[2]
 
 
 @jit
-def fix_normals(P, N, geom, centre, up):
+def fix_normals(P, N, geom, centre):
     """Unit normals (k, 3) from Coal's, already negated to point obstacle -> robot, with
     degenerate ones replaced (:func:`_fix_normal`)."""
-    out = N.copy()
+    A = np.empty((N.shape[0], 6))
+    A[:, :3], A[:, 3:] = P, N
     for r in range(N.shape[0]):
-        _fix_normal(P, out, r, centre, geom[r], up)
-    return out
+        _fix_normal(A, r, 0, 3, centre, geom[r])
+    return A[:, 3:].copy()
 
 
 @jit
-def _jacobian_row(P, N, r, J, support, s, out):
-    """out[r] = n^T J_p(p) for p = P[r], n = N[r]: [n; p x n]^T [v; w] on the support
-    columns support[s] (indices, not row views: a view costs a reference count)."""
-    px, py, pz, nx, ny, nz = P[r, 0], P[r, 1], P[r, 2], N[r, 0], N[r, 1], N[r, 2]
+def _jacobian_row(px, py, pz, nx, ny, nz, J, support, s, out, o, c0):
+    """out[o, c0:c0 + nv] = n^T J_p(p): [n; p x n]^T [v; w] on the support columns
+    ``support[s]`` (indices, not row views: a view costs a reference count)."""
     w0, w1, w2 = py * nz - pz * ny, pz * nx - px * nz, px * ny - py * nx  # p x n
     for c in range(J.shape[1]):
-        out[r, c] = support[s, c] * (nx * J[0, c] + ny * J[1, c] + nz * J[2, c]
-                                     + w0 * J[3, c] + w1 * J[4, c] + w2 * J[5, c])
+        if support[s, c] != 0.0:
+            out[o, c0 + c] = (nx * J[0, c] + ny * J[1, c] + nz * J[2, c]
+                              + w0 * J[3, c] + w1 * J[4, c] + w2 * J[5, c])
+        else:
+            out[o, c0 + c] = 0.0
 
 
 @jit
 def jacobian_rows(P, N, J, support):
     """Rows n^T J_p(p) (k, nv) from the world-frame joint Jacobians J (6, nv) (spatial
-    velocity at the world origin): n^T (v + w x p) = [n; p x n]^T [v; w], times each
-    collider's support mask (k, nv)."""
+    velocity at the world origin): n^T (v + w x p) = [n; p x n]^T [v; w], on the columns
+    of each collider's support mask (k, nv)."""
     rows = np.empty((P.shape[0], J.shape[1]))
     for r in range(P.shape[0]):
-        _jacobian_row(P, N, r, J, support, r, rows)
+        _jacobian_row(P[r, 0], P[r, 1], P[r, 2], N[r, 0], N[r, 1], N[r, 2], J, support, r,
+                      rows, r, 0)
     return rows
 
 
 @jit
-def gather(results, rows, epa, pairs, below, n_geoms, owner, n_obstacles, compound, centre,
-           up, J, support):
-    """The rows of a collision step from Coal's results of ``pairs``.
+def gather(results, pairs, count, epa, below, owner, centre, J, support):
+    """The rows of a collision step from Coal's results of ``pairs[:count]``.
 
-    ``results[rows[r]]`` = [signed distance, Coal normal (robot -> obstacle), robot
-    witness point] of pair ``pairs[r]``. Keeps the pairs with d < ``below`` and, for an
-    obstacle of several geoms (``compound``), the nearest geom per (collider, obstacle).
-    Returns (done, I, F): I (n, 2) = [collider, obstacle] indices per kept row, F (n,
-    10 + nv) = [d, robot point, unit normal obstacle -> robot, obstacle point p - d n,
-    distance Jacobian row] (one array each: returning arrays costs more than filling
-    them); done is False, with no rows, when a kept pair is marked in ``epa`` and
-    penetrates (its depth must be corrected first, see PairWorkspace.read).
+    ``results[p]`` = [signed distance, Coal normal (robot -> obstacle), robot witness
+    point] of pair p = i * G + g (G = rows of ``centre``, the obstacle geoms; ``owner[g]``
+    is geom g's obstacle). Keeps the pairs with d < ``below`` and, per (collider,
+    obstacle), the nearest geom (an obstacle may be several geoms). Returns F (n, 12 +
+    nv), one row per kept pair: [collider, obstacle, d, robot point (3), unit normal
+    obstacle -> robot (3), obstacle point p - d n (3), distance Jacobian row (nv)] (one
+    array: returning arrays costs more than filling them). Returns an empty (0, 0) F when
+    a kept pair marked in ``epa`` penetrates (its depth must be corrected first, see
+    PairWorkspace.read).
     """
-    k = pairs.size
+    G = centre.shape[0]
     nv = J.shape[1]
-    keep = np.zeros(k, np.bool_)
-    best = np.full(n_obstacles, -1, np.int64)
+    best = np.empty(G, np.int64)  # per obstacle (owner index < G): its kept pair, or -1
+    keep = np.zeros(count, np.bool_)
+    n = 0
     current = -1
-    for r in range(k):
-        d = results[rows[r], 0]
+    for r in range(count):
+        p = pairs[r]
+        d = results[p, 0]
         if not d < below:
             continue
-        if d < 0.0 and epa[pairs[r]]:
-            return False, np.zeros((0, 2), np.int64), np.zeros((0, 10 + nv))
-        if not compound:
-            keep[r] = True
-            continue
-        collider = pairs[r] // n_geoms
+        if d < 0.0 and epa[p]:
+            return np.empty((0, 0))
+        collider = p // G
         if collider != current:  # pairs come grouped by collider
             best[:] = -1
             current = collider
-        o = owner[pairs[r] % n_geoms]
+        o = owner[p % G]
         b = best[o]
-        if b < 0 or d < results[rows[b], 0]:
-            if b >= 0:
-                keep[b] = False
-            best[o] = r
-            keep[r] = True
-    n = 0
-    for r in range(k):
-        if keep[r]:
+        if b < 0:
             n += 1
-    idx_out = np.empty((n, 2), np.int64)
-    F = np.empty((n, 10 + nv))
-    P = F[:, 1:4]
-    N = F[:, 4:7]
+        elif d < results[pairs[b], 0]:
+            keep[b] = False
+        else:
+            continue
+        best[o] = r
+        keep[r] = True
+    F = np.empty((n, COLUMNS + nv))
     j = 0
-    for r in range(k):
+    for r in range(count):
         if not keep[r]:
             continue
-        row, geom = rows[r], pairs[r] % n_geoms
-        idx_out[j, 0], idx_out[j, 1] = pairs[r] // n_geoms, owner[geom]
-        d = F[j, 0] = results[row, 0]
+        p = pairs[r]
+        collider, geom = p // G, p % G
+        d = results[p, 0]
+        F[j, 0], F[j, 1], F[j, 2] = collider, owner[geom], d
         for c in range(3):
-            N[j, c] = -results[row, 1 + c]
-            P[j, c] = results[row, 4 + c]
-        _fix_normal(P, N, j, centre, geom, up)
+            F[j, 3 + c] = results[p, 4 + c]  # robot point
+            F[j, 6 + c] = -results[p, 1 + c]  # normal, obstacle -> robot
+        _fix_normal(F, j, 3, 6, centre, geom)
         for c in range(3):
-            F[j, 7 + c] = P[j, c] - d * N[j, c]
-        _jacobian_row(P, N, j, J, support, idx_out[j, 0], F[:, 10:])
+            F[j, 9 + c] = F[j, 3 + c] - d * F[j, 6 + c]
+        _jacobian_row(F[j, 3], F[j, 4], F[j, 5], F[j, 6], F[j, 7], F[j, 8], J, support,
+                      collider, F, j, COLUMNS)
         j += 1
-    return True, idx_out, F
+    return F

@@ -73,12 +73,12 @@ class PairWorkspace:
             request.epa_tolerance = tolerance
         self._mask = np.zeros((model.ngeoms, model.ngeoms), dtype=bool)
         self._oMg = self.data.oMg.tolist()  # live references (see module docstring)
-        self._centres = [M.translation for M in self._oMg[:k]]
         robot = colliders.robot  # placements at the model's default data, to check the map
         pin.updateGeometryPlacements(robot.model, robot.model.createData(), model, self.data)
-        centres = _struct_rows(self._centres, 0, 3)  # live (k, 3) map, if it is exact
-        self._centre_map = centres if centres is not None and np.array_equal(
-            centres, np.array(self._centres)) else None
+        # live (k, 12) map [R column-major, t] of the colliders' placements, if it is exact
+        placements = _struct_rows([M.rotation for M in self._oMg[:k]], 0, 12)
+        self._placement_map = placements if placements is not None and np.array_equal(
+            placements, self._placement_rows()) else None
         self.results = list(self.data.distanceResults)  # live references too
         self._normals = [r.normal for r in self.results]  # views, refreshed in place
         self._geom_tf = [coal.Transform3s(g.placement.rotation, g.placement.translation)
@@ -99,6 +99,7 @@ class PairWorkspace:
         self._epa_pair = np.zeros(len(self.results), dtype=bool)
         self._epa_pair[list(self.epa)] = True
         self.no_epa = np.zeros(len(self.results), dtype=bool)
+        self.pairs = np.zeros(len(self.results), dtype=np.int64)  # the broad phase's output
         self._rows = self._map_results()
 
     def _map_results(self) -> np.ndarray | None:
@@ -125,13 +126,15 @@ class PairWorkspace:
         """World placements of the colliders at ``state`` (one C++ call)."""
         pin.updateGeometryPlacements(state.robot.model, state.data, self.model, self.data)
 
-    def centres(self, idx) -> np.ndarray:
-        """(k, 3) world positions of the colliders' placement origins [m] (for every
-        collider: a live read-only map that the next ``update`` overwrites)."""
-        if self._centre_map is not None:
-            return self._centre_map if len(idx) == self.n_colliders else self._centre_map[idx]
-        c = self._centres
-        return np.array(c if len(idx) == self.n_colliders else [c[i] for i in idx])
+    def _placement_rows(self) -> np.ndarray:
+        return np.array([np.concatenate([M.rotation.ravel(order="F"), M.translation])
+                         for M in self._oMg[:self.n_colliders]])
+
+    def placements(self) -> np.ndarray:
+        """(k, 12) world placements of the colliders, rows [R (column-major), t]: a live
+        read-only map that the next ``update`` overwrites (a fresh array if the memory
+        layout could not be verified)."""
+        return self._placement_map if self._placement_map is not None else self._placement_rows()
 
     def compute(self, near: np.ndarray, idx) -> np.ndarray:
         """Coal distances of the pairs marked in ``near`` (len(idx), G); their indices."""

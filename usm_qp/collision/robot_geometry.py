@@ -48,7 +48,10 @@ class RobotColliders:
 
     ``names[i]`` is collider i (CAP site names, then module names); ``geometry`` is a
     Pinocchio GeometryModel holding them in the same order; ``bound_radius[i]`` [m] bounds
-    collider i around its placement origin (broad phase); ``support_mask[i]`` marks the
+    collider i around its placement origin and ``capsule[i]`` = [half-length along its
+    local z, radius] [m] is a capsule containing it (both for the broad phase; a CAP is
+    [0, 0], a module capsule itself, a module cylinder its swept capsule);
+    ``support_mask[i]`` marks the
     columns of zeta that move it (the joints from the base to its body).
     """
 
@@ -56,6 +59,7 @@ class RobotColliders:
     names: tuple[str, ...]
     geometry: pin.GeometryModel
     bound_radius: np.ndarray  # (k,) [m]
+    capsule: np.ndarray  # (k, 2) [half-length, radius] [m]
     support_mask: np.ndarray  # (k, nv) float 0/1
     index: dict
 
@@ -66,7 +70,7 @@ class RobotColliders:
             raise ModelError(f"module_shape must be 'capsule' or 'cylinder', not {module_shape!r}")
         model = robot.model
         gm = pin.GeometryModel()
-        names, radii = [], []
+        names, radii, capsules = [], [], []
         for name in robot.frame_names:
             if name.startswith(CAP_PREFIX):
                 frame = model.frames[robot.frame_id(name)]
@@ -75,6 +79,7 @@ class RobotColliders:
                 gm.addGeometryObject(obj)
                 names.append(name)
                 radii.append(0.0)
+                capsules.append((0.0, 0.0))
         by_name = {o.name: o for o in robot.geometry.geometryObjects}
         mj = mujoco.MjModel.from_xml_path(str(robot.path))
         for module in robot.modules:
@@ -85,6 +90,7 @@ class RobotColliders:
                                                     _module_placement(mj, src), shape))
             names.append(module.name)
             radii.append(float(np.hypot(r, h)) if module_shape == "cylinder" else r + h)
+            capsules.append((h, r))
         if not names:
             raise ModelError(f"{robot.path}: no CAP sites (cap_*) and no module geoms")
         mask = np.zeros((len(names), robot.nv))
@@ -93,7 +99,7 @@ class RobotColliders:
                 if j > 0:
                     jm = model.joints[j]
                     mask[i, jm.idx_v : jm.idx_v + jm.nv] = 1.0
-        return cls(robot, tuple(names), gm, np.array(radii), mask,
+        return cls(robot, tuple(names), gm, np.array(radii), np.array(capsules), mask,
                    {n: i for i, n in enumerate(names)})
 
     def create_data(self) -> pin.GeometryData:

@@ -44,6 +44,7 @@ class ObstacleGeom:
     placement: pin.SE3  # world from geom
     aabb_lower: np.ndarray  # (3,) world-axes bounding box [m]
     aabb_upper: np.ndarray  # (3,)
+    capsule: np.ndarray  # (7,) bounding capsule: axis ends a, b (world) [m], radius [m]
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,32 @@ def _shape(model: mujoco.MjModel, geom_id: int, kind: str) -> coal.CollisionGeom
     return _mesh_hull(model, int(model.geom_dataid[geom_id]))
 
 
+def bounding_capsule(kind: str, size: np.ndarray, centre: np.ndarray, half: np.ndarray,
+                     placement: pin.SE3) -> np.ndarray:
+    """A capsule containing a geom, as [axis end a (3), end b (3), radius] in world [m].
+
+    Cylinders, capsules and spheres are their own axis and radius (the capsule of a
+    cylinder adds only its end caps); an ellipsoid's axis is its longest semi-axis, its
+    radius the longer other one; a box or mesh hull uses its local bounding box (the
+    longest side as axis, the half-diagonal of the other two as radius). The broad phase
+    tests capsule against capsule, a segment-segment distance, so that pairs beside a
+    long cylinder are kept only when they truly are within the influence distance.
+    """
+    if kind in ("cylinder", "capsule", "sphere"):
+        axis, h, r = np.array([0.0, 0.0, 1.0]), (0.0 if kind == "sphere" else size[1]), size[0]
+        centre = np.zeros(3)
+    elif kind == "ellipsoid":
+        j = int(np.argmax(size[:3]))
+        axis, h, r = np.eye(3)[j], size[j], float(np.delete(size[:3], j).max())
+        centre = np.zeros(3)
+    else:  # box, mesh: the local bounding box (centre, half sizes)
+        j = int(np.argmax(half))
+        axis, h, r = np.eye(3)[j], half[j], float(np.linalg.norm(np.delete(half, j)))
+    a = placement.act(centre + h * axis)
+    b = placement.act(centre - h * axis)
+    return np.concatenate([a, b, [float(r)]])
+
+
 def _obstacle_of(model: mujoco.MjModel, geom_id: int) -> str | None:
     """Name of the obstacle a geom belongs to, or None for a non-obstacle geom."""
     body = int(model.geom_bodyid[geom_id])
@@ -135,9 +162,11 @@ def load_obstacles(path: str | Path) -> list[Obstacle]:
         centre_local, half_local = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
         centre = placement.act(centre_local)
         half = np.abs(R) @ half_local
+        capsule = bounding_capsule(kind, model.geom_size[g], centre_local, half_local,
+                                   placement)
         groups.setdefault(owner, []).append(
             ObstacleGeom(geom_name, kind, _shape(model, g, kind), placement,
-                         centre - half, centre + half)
+                         centre - half, centre + half, capsule)
         )
     if not groups:
         raise ModelError(

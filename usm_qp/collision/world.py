@@ -36,9 +36,6 @@ if TYPE_CHECKING:
 
     from usm_qp.kinematics import KinematicState, Robot
 
-_UP = np.array([0.0, 0.0, 1.0])
-
-
 @dataclass(frozen=True)
 class Distance:
     """One robot geometry against one obstacle (signed, with witness points; SPEC 6)."""
@@ -59,25 +56,59 @@ class Distances:
     """Every (robot geometry, obstacle) pair closer than the influence distance.
 
     Row i: ``geometries[i]`` against ``obstacles[i]``; ``J[i]`` is the distance Jacobian
-    row n_i^T J_p(point_robot_i) (nv,), so ``d_dot = J zeta``. The rows' collider and
-    obstacle indices are kept (``collider_index``, ``obstacle_index``); the name tuples
-    are built when first read (a control loop reads only the arrays).
+    row n_i^T J_p(point_robot_i) (nv,), so ``d_dot = J zeta``. All fields are views of
+    one array ``F`` (k, 12 + nv) = [collider, obstacle, d, point_robot, normal,
+    point_obstacle, J] as the compiled gather writes it; the collider and obstacle indices
+    (``collider_index``, ``obstacle_index``) and name tuples are built when first read (a
+    control loop reads only ``distance`` and ``J``).
     """
 
-    __slots__ = ("distance", "point_robot", "point_obstacle", "normal", "J",
-                 "collider_index", "obstacle_index", "_names", "_geometries", "_obstacles")
+    __slots__ = ("F", "_names", "_index", "_geometries", "_obstacles")
 
-    def __init__(self, collider_index: np.ndarray, obstacle_index: np.ndarray,
-                 distance: np.ndarray, point_robot: np.ndarray, point_obstacle: np.ndarray,
-                 normal: np.ndarray, J: np.ndarray, names: tuple[list[str], list[str]]):
-        self.collider_index, self.obstacle_index = collider_index, obstacle_index
-        self.distance = distance  # (k,) [m]
-        self.point_robot = point_robot  # (k, 3)
-        self.point_obstacle = point_obstacle  # (k, 3)
-        self.normal = normal  # (k, 3), unit, obstacle -> robot
-        self.J = J  # (k, nv)
+    def __init__(self, F: np.ndarray, names: tuple[list[str], list[str]]):
+        self.F = F
         self._names = names  # (collider names, obstacle names) of the world
-        self._geometries = self._obstacles = None
+        self._index = self._geometries = self._obstacles = None
+
+    @property
+    def distance(self) -> np.ndarray:
+        """(k,) signed distances [m], negative when penetrating."""
+        return self.F[:, 2]
+
+    @property
+    def point_robot(self) -> np.ndarray:
+        """(k, 3) robot witness points, world [m]."""
+        return self.F[:, 3:6]
+
+    @property
+    def normal(self) -> np.ndarray:
+        """(k, 3) unit normals, obstacle -> robot."""
+        return self.F[:, 6:9]
+
+    @property
+    def point_obstacle(self) -> np.ndarray:
+        """(k, 3) obstacle witness points, world [m] (point_robot - d normal)."""
+        return self.F[:, 9:12]
+
+    @property
+    def J(self) -> np.ndarray:
+        """(k, nv) distance Jacobian rows, d_dot = J zeta."""
+        return self.F[:, kernels.COLUMNS:]
+
+    def _indices(self) -> np.ndarray:
+        if self._index is None:
+            self._index = self.F[:, :2].astype(np.intp)
+        return self._index
+
+    @property
+    def collider_index(self) -> np.ndarray:
+        """(k,) index of each row's robot collider (``World.colliders(robot).names``)."""
+        return self._indices()[:, 0]
+
+    @property
+    def obstacle_index(self) -> np.ndarray:
+        """(k,) index of each row's obstacle (``World.obstacles``)."""
+        return self._indices()[:, 1]
 
     @property
     def geometries(self) -> tuple[str, ...]:
@@ -94,7 +125,7 @@ class Distances:
         return self._obstacles
 
     def __len__(self) -> int:
-        return self.distance.shape[0]
+        return self.F.shape[0]
 
     def __iter__(self):
         return (self.item(i) for i in range(len(self)))
@@ -131,9 +162,11 @@ class World:
         self._owner_array = np.array(self._owner, dtype=np.intp)
         lower = np.array([g.aabb_lower for g in self._geoms])  # (G, 3) world AABBs
         upper = np.array([g.aabb_upper for g in self._geoms])
-        self._box_centre, self._box_half = (lower + upper) / 2, (upper - lower) / 2
+        capsule = np.array([g.capsule for g in self._geoms])  # (G, 7) [a, b, radius]
+        self._bounds = np.ascontiguousarray(np.column_stack([  # the broad phase's rows
+            (lower + upper) / 2, (upper - lower) / 2, capsule[:, :3],
+            capsule[:, 3:6] - capsule[:, :3], capsule[:, 6]]))
         self._centre = np.array([g.placement.translation for g in self._geoms])
-        self._compound = any(len(o.geoms) > 1 for o in self.obstacles)
         self._robot = None
 
     @classmethod
@@ -149,18 +182,11 @@ class World:
             self._rc, self._robot = rc, robot
             self._all = np.arange(len(rc.names), dtype=np.int64)
             self._names = (list(rc.names), list(self.obstacle_names))
-            self._reach_key = None
+            self._collider_bounds = np.ascontiguousarray(
+                np.column_stack([rc.bound_radius, rc.capsule]))
         return self._rc
 
     # -- queries ---------------------------------------------------------------------
-    def _reach2(self, idx: np.ndarray, influence: float) -> np.ndarray:
-        """(R_i + d_i)^2 per collider in ``idx`` (bounding radius + influence), cached."""
-        key = (influence, None if idx is self._all else idx.tobytes())
-        if key != self._reach_key:
-            reach = self._rc.bound_radius[idx] + influence
-            self._reach_key, self._reach2_value = key, reach * reach
-        return self._reach2_value
-
     def distance(self, state: KinematicState, name: str) -> Distance:
         """Signed distance from robot geometry ``name`` to the nearest obstacle."""
         i = self.colliders(state.robot).collider_index(name)
@@ -169,8 +195,7 @@ class World:
         d, p_r, coal_normal, p = min((self._pairs.read(p) + (p,) for p in pairs),
                                      key=lambda r: r[0])
         g = p % len(self._geoms)
-        n = kernels.fix_normals(p_r[None], -coal_normal[None], np.array([g]), self._centre,
-                                _UP)[0]
+        n = kernels.fix_normals(p_r[None], -coal_normal[None], np.array([g]), self._centre)[0]
         return Distance(name, self.obstacle_names[self._owner[g]], float(d), p_r,
                         p_r - d * n, n)
 
@@ -179,40 +204,55 @@ class World:
         """Every pair (robot geometry in ``names``, obstacle) with d < ``influence`` [m].
 
         ``names`` defaults to every collider (CAPs, then modules). The broad phase
-        (compiled) skips pairs whose bounding sphere and obstacle-geom AABB are ``influence``
-        apart or more; one ``pin.computeDistances`` call runs Coal on the rest. For an obstacle
-        of several geoms, the row is its nearest geom.
+        (compiled) skips a pair when a lower bound of its distance is ``influence`` or
+        more: the collider's bounding sphere against the geom's world AABB, then the
+        collider's capsule against the geom's bounding capsule (``ObstacleGeom.capsule``);
+        one ``pin.computeDistances`` call runs Coal on the rest. For an obstacle of
+        several geoms, the row is its nearest geom.
         """
         rc = self.colliders(state.robot)
         idx = self._all if names is None else np.array(
             [rc.collider_index(n) for n in names], dtype=np.int64)
         if not len(idx):  # nothing to query
-            z3, none = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-            return Distances(none, none, np.zeros(0), z3, z3, z3,
-                             np.zeros((0, state.robot.nv)), self._names)
+            return Distances(np.zeros((0, kernels.COLUMNS + state.robot.nv)), self._names)
+        work = self._pairs
+        count = self._broad_phase(state, idx, influence)
+        work.run()
+        args = (work.pairs, count, work.epa_pairs, influence, self._owner_array, self._centre,
+                state.joint_jacobians, rc.support_mask)
+        F = kernels.gather(work.result_rows, *args) if work.result_rows is not None else None
+        if F is None or F.shape[1] == 0:  # no result map, or a CAP inside a cylinder
+            rows = np.zeros((len(work.results), 7))  # read() corrects the CAP's depth
+            rows[work.pairs[:count]] = work.read_many(work.pairs[:count])
+            F = kernels.gather(rows, work.pairs, count, work.no_epa, *args[3:])
+        return Distances(F, self._names)
+
+    def _broad_phase(self, state: KinematicState, idx: np.ndarray, influence: float) -> int:
+        """Placements at ``state``, then the compiled broad phase: the candidate pairs in
+        ``self._pairs.pairs[:count]`` and its active-pair mask; count."""
         work = self._pairs
         work.update(state)
-        pairs = kernels.broad_phase(work.centres(self._all), idx, self._reach2(idx, influence),
-                                    self._box_centre, self._box_half, work.n_colliders,
-                                    work.mask)
-        work.run()
-        args = (pairs, influence, len(self._geoms), self._owner_array, len(self.obstacles),
-                self._compound, self._centre, _UP, state.data.J, rc.support_mask)
-        done = False
-        if work.result_rows is not None:  # Coal's results read in place
-            done, index, F = kernels.gather(work.result_rows, pairs, work.epa_pairs, *args)
-        if not done:  # no result map, or a CAP inside a cylinder (read corrects its depth)
-            _, index, F = kernels.gather(work.read_many(pairs), np.arange(pairs.size),
-                                     work.no_epa, *args)
-        return Distances(index[:, 0], index[:, 1], F[:, 0], F[:, 1:4], F[:, 7:10], F[:, 4:7],
-                         F[:, 10:], self._names)
+        return kernels.broad_phase(work.placements(), idx, self._collider_bounds, influence,
+                                   self._bounds, work.mask, work.pairs)
+
+    def candidates(self, state: KinematicState, names: Sequence[str] | None = None,
+                   influence: float = 1.0) -> np.ndarray:
+        """(n, 2) [collider, obstacle geom] indices of the pairs the broad phase of
+        :meth:`distances` hands to Coal (every pair closer than ``influence`` among them).
+        Geom g is ``[g for o in world.obstacles for g in o.geoms][g]``."""
+        rc = self.colliders(state.robot)
+        idx = self._all if names is None else np.array(
+            [rc.collider_index(n) for n in names], dtype=np.int64)
+        pairs = self._pairs.pairs[:self._broad_phase(state, idx, influence)]
+        return np.column_stack(np.divmod(pairs, len(self._geoms)))
 
     def jacobian_rows(self, state: KinematicState, collider_idx: Sequence[int],
                       points: np.ndarray, normals: np.ndarray) -> np.ndarray:
         """Rows n_k^T J_p(p_k) (k, nv): d_dot of each pair (eq. 4.18 with n as direction).
 
-        ``state.data.J`` holds every joint's world-frame Jacobian (spatial velocity at
-        the world origin), so the point velocity is ``v + w x p`` on the body's support:
+        ``state.joint_jacobians`` (Pinocchio's ``data.J``) holds every joint's world-frame
+        Jacobian (spatial velocity at the world origin), so the point velocity is
+        ``v + w x p`` on the body's support:
         n^T (v + w x p) = [n; p x n]^T [v; w].
         """
         rc = self.colliders(state.robot)
@@ -220,7 +260,7 @@ class World:
             return np.zeros((0, state.robot.nv))
         points = np.ascontiguousarray(points, dtype=float)
         normals = np.ascontiguousarray(normals, dtype=float)
-        return kernels.jacobian_rows(points, normals, state.data.J,
+        return kernels.jacobian_rows(points, normals, state.joint_jacobians,
                                      rc.support_mask[np.asarray(collider_idx)])
 
     def point_distance(self, point: np.ndarray) -> tuple[float, str]:

@@ -235,11 +235,18 @@ class KinematicState:
     a fresh ``robot.state(q)``. Arrays returned earlier (placements, positions,
     Jacobians, T(q), the old ``q``) are copies and keep their values; only ``data``
     itself (and references taken into it) changes.
+
+    ``joint_jacobians`` is the exception, on purpose: a read-only live view of Pinocchio's
+    stacked world-frame joint Jacobians ``data.J`` (6, nv) (column j: the spatial
+    velocity at the world origin of unit motion of dof j), which :meth:`update` refreshes
+    in place; the collision step reads its point Jacobians from it every tick.
     """
 
     def __init__(self, robot: Robot, q: np.ndarray):
         self.robot = robot
         self.data = robot.model.createData()
+        self.joint_jacobians = self.data.J.view()  # live: Eigen's memory, refreshed in place
+        self.joint_jacobians.flags.writeable = False
         self._jacobians: dict[tuple[int, str], np.ndarray] = {}
         self.update(q)
 
