@@ -4,8 +4,10 @@
 broad phase (numpy) + narrow phase (Coal, signed) + distance Jacobians, i.e.
 ``World.distances(state, influence=d_i)`` from an already computed KinematicState.
 Configurations: seeded, bent, collision-free (every geometry >= 5 cm from every obstacle),
-the base along the course's centre line (most have many pairs inside d_i). Prints the
-median and quartiles per call.
+the base along the course's centre line (most have many pairs inside d_i). The
+configurations take turns call by call (as in a control loop, where every tick differs:
+a configuration repeated thousands of times reads ~40 % faster, the CPU having learnt
+GJK's branches). Prints the median and quartiles per call, and the broad phase's pairs.
 
     .venv/bin/python benchmarks/collision.py [--influence 1.0] [--repeat 2000] [--tolerance 1e-9]
 """
@@ -47,21 +49,26 @@ def main(argv: list[str] | None = None) -> None:
     world = World.from_mjcf(SCENES_DIR / "course.xml", tolerance=args.tolerance)
     states = [robot.state(q) for q in configurations(robot, world, args.configurations)]
     pairs = [len(world.distances(s, influence=args.influence)) for s in states]
+    candidates = [len(world.candidates(s, influence=args.influence)) for s in states]
     times = []
-    for state in states:
-        world.distances(state, influence=args.influence)  # warm
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
+    perf = time.perf_counter
+    for state in states:  # warm
+        world.distances(state, influence=args.influence)
+    for _ in range(args.repeat):
+        for state in states:
+            t0 = perf()
             world.distances(state, influence=args.influence)
-            times.append(time.perf_counter() - t0)
+            times.append(perf() - t0)
     us = np.array(times) * 1e6
     q1, med, q3 = np.percentile(us, [25, 50, 75])
     names = world.colliders(robot).names
     print(f"collision step: {len(names)} robot geometries x {len(world.obstacles)} obstacles, "
           f"d_i = {args.influence} m, GJK/EPA tolerance {args.tolerance:g} m, "
-          f"{len(states)} configurations x {args.repeat} calls")
+          f"{len(states)} configurations taking turns x {args.repeat} calls")
     print(f"pairs within d_i per configuration: min {min(pairs)}, median "
           f"{int(np.median(pairs))}, max {max(pairs)}")
+    print(f"pairs handed to Coal by the broad phase: {sum(candidates)} for {sum(pairs)} "
+          f"within d_i (20 configurations)")
     print(f"median {med:.1f} us  (quartiles {q1:.1f} / {q3:.1f} us; target <= 30 us)")
 
 

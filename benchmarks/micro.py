@@ -318,14 +318,17 @@ paths now run compiled (numba, `usm_qp/jit.py`), one call per tick or per QP:
   bounds) with the per-shape layout (equality flags, level offsets) cached; LevelRows are
   built only when read (reports, the weighted QP). FramePosition and JointPosture build
   their rows in one step.
-- **Collision step** (`usm_qp/collision/kernels.py`): the broad phase writes Pinocchio's
-  active-pair mask directly and one `gather` kernel reads Coal's results in place (the
-  verified memory map), fixes degenerate normals and writes the Jacobian rows into one
-  array; name tuples of `Distances` are built when first read. What is left is Coal's
-  narrow phase: `pin.computeDistances` on ~20-35 pairs, ~10 us when the configuration
-  repeats (GJK starts from the previous witness) and ~22 us when, as here, the 20
-  configurations take turns. GJK's Nesterov / Polyak variants and cached guesses
-  measured no faster; the broad phase already keeps ~90 % true pairs within d_i.
+- **Collision step** (`usm_qp/collision/kernels.py`): the broad phase (bounding sphere
+  vs AABB, then the collider's capsule vs the obstacle geom's bounding capsule, a
+  segment-segment distance) writes Pinocchio's active-pair mask directly, and hands Coal
+  only pairs truly within d_i here (372 for 372 on these configurations; the sphere-AABB
+  test alone handed 447); one `gather` kernel reads Coal's results in place (the verified
+  memory map), fixes degenerate normals and writes every field of `Distances`, Jacobian
+  rows included, into one array. What is left is Coal's narrow phase,
+  `pin.computeDistances` on ~19 pairs: ~1 us per capsule-cylinder GJK at tolerance 1e-9
+  when the configurations take turns as here (the same configuration repeated reads
+  ~40 % faster: the CPU learns GJK's branches; GJK's initial guess makes no difference).
+  Without any pair within d_i the step costs ~4 us (docs/collision.md).
 - **Not used**: the eigenvalues of the Gram matrix J J^T (they square the condition
   number, so the rank cut at 1e-9 sigma_max cannot be read off them) and LAPACK's
   `dgelsy` (its rank cut is relative and estimated, unlike RANK_TOL * max(1, sigma_max)

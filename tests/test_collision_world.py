@@ -175,6 +175,7 @@ def test_cap_jacobian_matches_robot_point_jacobian(robot, rng):
         r = world.distance(state, cap)
         expected = r.normal @ state.point_jacobian(cap, r.point_robot)
         np.testing.assert_allclose(world.distance_jacobian(state, r), expected, atol=1e-12)
+        np.testing.assert_allclose(r.J, expected, atol=1e-12)  # the row distance() returns
 
 
 def test_batched_matches_single_queries_and_skips_far_pairs(robot, rng):

@@ -125,17 +125,6 @@ def _fix_normal(A, r, pc, nc, centre, g):
 
 
 @jit
-def fix_normals(P, N, geom, centre):
-    """Unit normals (k, 3) from Coal's, already negated to point obstacle -> robot, with
-    degenerate ones replaced (:func:`_fix_normal`)."""
-    A = np.empty((N.shape[0], 6))
-    A[:, :3], A[:, 3:] = P, N
-    for r in range(N.shape[0]):
-        _fix_normal(A, r, 0, 3, centre, geom[r])
-    return A[:, 3:].copy()
-
-
-@jit
 def _jacobian_row(px, py, pz, nx, ny, nz, J, support, s, out, o, c0):
     """out[o, c0:c0 + nv] = n^T J_p(p): [n; p x n]^T [v; w] on the support columns
     ``support[s]`` (indices, not row views: a view costs a reference count)."""

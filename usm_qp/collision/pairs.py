@@ -136,20 +136,6 @@ class PairWorkspace:
         layout could not be verified)."""
         return self._placement_map if self._placement_map is not None else self._placement_rows()
 
-    def compute(self, near: np.ndarray, idx) -> np.ndarray:
-        """Coal distances of the pairs marked in ``near`` (len(idx), G); their indices."""
-        k = self.n_colliders
-        if len(idx) == k:
-            self._mask[:k, k:] = near
-        else:
-            self._mask[:k, k:] = False
-            self._mask[np.asarray(idx)[:, None], k + np.arange(self.n_geoms)] = near
-        self.run()
-        if len(idx) == k:  # row-major flat index i * G + g is the pair index
-            return near.ravel().nonzero()[0]
-        rows, cols = np.nonzero(near)
-        return np.asarray(idx)[rows] * self.n_geoms + cols
-
     def run(self) -> None:
         """Coal's narrow phase on the pairs marked in ``mask`` (one C++ call)."""
         self.data.setActiveCollisionPairs(self.model, self._mask, True)

@@ -46,6 +46,7 @@ class Distance:
     point_robot: np.ndarray  # (3,) world [m]
     point_obstacle: np.ndarray  # (3,) world [m]
     normal: np.ndarray  # (3,) unit, obstacle -> robot
+    J: np.ndarray | None = None  # (nv,) d_dot = J zeta at the state it was computed at
 
 
 def _named(names: list[str], index: np.ndarray) -> tuple[str, ...]:
@@ -133,7 +134,8 @@ class Distances:
     def item(self, i: int) -> Distance:
         """Row i as a :class:`Distance`."""
         return Distance(self.geometries[i], self.obstacles[i], float(self.distance[i]),
-                        self.point_robot[i], self.point_obstacle[i], self.normal[i])
+                        self.point_robot[i], self.point_obstacle[i], self.normal[i],
+                        self.J[i])
 
 
 class World:
@@ -181,6 +183,7 @@ class World:
             self._pairs = PairWorkspace(rc, self._geoms, self.tolerance)
             self._rc, self._robot = rc, robot
             self._all = np.arange(len(rc.names), dtype=np.int64)
+            self._one = [self._all[i:i + 1] for i in range(len(rc.names))]  # idx of one
             self._names = (list(rc.names), list(self.obstacle_names))
             self._collider_bounds = np.ascontiguousarray(
                 np.column_stack([rc.bound_radius, rc.capsule]))
@@ -188,16 +191,15 @@ class World:
 
     # -- queries ---------------------------------------------------------------------
     def distance(self, state: KinematicState, name: str) -> Distance:
-        """Signed distance from robot geometry ``name`` to the nearest obstacle."""
+        """Signed distance from robot geometry ``name`` to the nearest obstacle (any
+        distance: the rows of :meth:`distances` for that geometry, without an influence
+        limit, and the nearest of them)."""
         i = self.colliders(state.robot).collider_index(name)
-        self._pairs.update(state)
-        pairs = self._pairs.compute(np.ones((1, len(self._geoms)), dtype=bool), [i]).tolist()
-        d, p_r, coal_normal, p = min((self._pairs.read(p) + (p,) for p in pairs),
-                                     key=lambda r: r[0])
-        g = p % len(self._geoms)
-        n = kernels.fix_normals(p_r[None], -coal_normal[None], np.array([g]), self._centre)[0]
-        return Distance(name, self.obstacle_names[self._owner[g]], float(d), p_r,
-                        p_r - d * n, n)
+        F = self._rows(state, self._one[i], np.inf)
+        k = int(F[:, 2].argmin())
+        row = F[k].copy()
+        return Distance(name, self.obstacle_names[int(row[1])], float(row[2]), row[3:6],
+                        row[9:12], row[6:9], row[kernels.COLUMNS:])
 
     def distances(self, state: KinematicState, names: Sequence[str] | None = None,
                   influence: float = 1.0) -> Distances:
@@ -215,17 +217,21 @@ class World:
             [rc.collider_index(n) for n in names], dtype=np.int64)
         if not len(idx):  # nothing to query
             return Distances(np.zeros((0, kernels.COLUMNS + state.robot.nv)), self._names)
+        return Distances(self._rows(state, idx, influence), self._names)
+
+    def _rows(self, state: KinematicState, idx: np.ndarray, influence: float) -> np.ndarray:
+        """The rows F of :class:`Distances` for colliders ``idx`` (broad phase, Coal, gather)."""
         work = self._pairs
         count = self._broad_phase(state, idx, influence)
         work.run()
         args = (work.pairs, count, work.epa_pairs, influence, self._owner_array, self._centre,
-                state.joint_jacobians, rc.support_mask)
+                state.joint_jacobians, self._rc.support_mask)
         F = kernels.gather(work.result_rows, *args) if work.result_rows is not None else None
         if F is None or F.shape[1] == 0:  # no result map, or a CAP inside a cylinder
             rows = np.zeros((len(work.results), 7))  # read() corrects the CAP's depth
             rows[work.pairs[:count]] = work.read_many(work.pairs[:count])
             F = kernels.gather(rows, work.pairs, count, work.no_epa, *args[3:])
-        return Distances(F, self._names)
+        return F
 
     def _broad_phase(self, state: KinematicState, idx: np.ndarray, influence: float) -> int:
         """Placements at ``state``, then the compiled broad phase: the candidate pairs in

@@ -87,7 +87,7 @@ class CollisionAvoidance(Task):
                 "switched": active != was, "point": dist.point_robot}
         if not active:
             return TaskRows.empty(self.name, state.robot.nv, self.kind, info)
-        J = self.world.distance_jacobian(state, dist)[None]
+        J = dist.J[None]  # n^T J_p(point_robot) at this state
         v = self.gain * (self.radius - dist.distance)
         return TaskRows(self.name, J, v, v, self.kind, info)
 
