@@ -100,6 +100,13 @@ def test_unknown_robot_geometry_lists_valid_names(robot):
         world.distance(robot.state(robot.neutral()), "cap_x")
 
 
+@pytest.mark.parametrize("influence", [0.0, -1.0, float("nan"), "far", None])
+def test_bad_influence_distance_is_refused(robot, influence):
+    world = World.from_mjcf(SCENES_DIR / "single_cylinder.xml")
+    with pytest.raises(ModelError, match="influence distance must be"):
+        world.distances(robot.state(robot.neutral()), influence=influence)
+
+
 def test_benchmark_runs_headless(capsys):
     """benchmarks/collision.py, in a few calls (the numbers are in docs/collision.md)."""
     import importlib.util

@@ -49,6 +49,17 @@ class Distance:
     J: np.ndarray | None = None  # (nv,) d_dot = J zeta at the state it was computed at
 
 
+def _influence(value) -> float:
+    """The influence distance d_i [m] as a float; ModelError unless positive (inf allowed)."""
+    try:
+        d = float(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"influence distance must be a number, got {value!r}") from None
+    if not d > 0.0:  # NaN fails too
+        raise ModelError(f"influence distance must be positive, got {value!r}")
+    return d
+
+
 def _named(names: list[str], index: np.ndarray) -> tuple[str, ...]:
     return tuple([names[i] for i in index.tolist()])
 
@@ -222,6 +233,7 @@ class World:
     def _rows(self, state: KinematicState, idx: np.ndarray, influence: float) -> np.ndarray:
         """The rows F of :class:`Distances` for colliders ``idx`` (broad phase, Coal, gather)."""
         work = self._pairs
+        influence = _influence(influence)
         count = self._broad_phase(state, idx, influence)
         work.run()
         args = (work.pairs, count, work.epa_pairs, influence, self._owner_array, self._centre,
@@ -249,7 +261,7 @@ class World:
         rc = self.colliders(state.robot)
         idx = self._all if names is None else np.array(
             [rc.collider_index(n) for n in names], dtype=np.int64)
-        pairs = self._pairs.pairs[:self._broad_phase(state, idx, influence)]
+        pairs = self._pairs.pairs[:self._broad_phase(state, idx, _influence(influence))]
         return np.column_stack(np.divmod(pairs, len(self._geoms)))
 
     def jacobian_rows(self, state: KinematicState, collider_idx: Sequence[int],
