@@ -1,7 +1,7 @@
 """Benchmark: one collision step (SPEC 6) against the thesis obstacle course.
 
 3 CAPs + 9 module capsules of the Eely against ``robots/scenes/course.xml`` (8 cylinders):
-broad phase (numpy) + narrow phase (Coal, signed) + distance Jacobians, i.e.
+broad phase + narrow phase (Coal, signed) + distance Jacobians (compiled around Coal), i.e.
 ``World.distances(state, influence=d_i)`` from an already computed KinematicState.
 Configurations: seeded, bent, collision-free (every geometry >= 5 cm from every obstacle),
 the base along the course's centre line (most have many pairs inside d_i). The
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"pairs within d_i per configuration: min {min(pairs)}, median "
           f"{int(np.median(pairs))}, max {max(pairs)}")
     print(f"pairs handed to Coal by the broad phase: {sum(candidates)} for {sum(pairs)} "
-          f"within d_i (20 configurations)")
+          f"within d_i ({len(states)} configurations)")
     print(f"median {med:.1f} us  (quartiles {q1:.1f} / {q3:.1f} us; target <= 30 us)")
 
 

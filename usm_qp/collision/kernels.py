@@ -18,13 +18,20 @@ UP = (0.0, 0.0, 1.0)  # last resort for a degenerate normal (world +z)
 COLUMNS = 12  # F columns before the Jacobian row (see gather)
 
 
-@jit
-def segment_distance2(P, a, i, Q, b, j):
-    """Squared distance between the segments P[a, i:i+3] + s P[a, i+3:i+6] and
-    Q[b, j:j+3] + t Q[b, j+3:j+6] (s, t in [0, 1]; a zero direction is a point).
+SLACK = 1e-6  # [m per m of segment length, + 1 m]: what the broad phase's bounds give away
 
-    The closest-point parameters are Ericson's (Real-Time Collision Detection, 5.1.9):
-    the unconstrained minimiser, clamped in s, then t, then s again."""
+
+@jit
+def segment_closest(P, a, i, Q, b, j):
+    """(s, t, squared distance) of the closest points of the segments
+    P[a, i:i+3] + s P[a, i+3:i+6] and Q[b, j:j+3] + t Q[b, j+3:j+6] (s, t in [0, 1]; a
+    zero direction is a point).
+
+    Ericson's parameters (Real-Time Collision Detection, 5.1.9): the unconstrained
+    minimiser, clamped in s, then t, then s again. Rounding makes the distance an
+    overestimate by at most ~1e-7 m per m of segment length (nearly parallel segments,
+    where s is ill-conditioned); see SLACK.
+    """
     u0, u1, u2 = P[a, i + 3], P[a, i + 4], P[a, i + 5]
     v0, v1, v2 = Q[b, j + 3], Q[b, j + 4], Q[b, j + 5]
     r0, r1, r2 = P[a, i] - Q[b, j], P[a, i + 1] - Q[b, j + 1], P[a, i + 2] - Q[b, j + 2]
@@ -54,36 +61,39 @@ def segment_distance2(P, a, i, Q, b, j):
     d0 = r0 + s * u0 - t * v0
     d1 = r1 + s * u1 - t * v1
     d2 = r2 + s * u2 - t * v2
-    return d0 * d0 + d1 * d1 + d2 * d2
+    return s, t, d0 * d0 + d1 * d1 + d2 * d2
 
 
 @jit
-def broad_phase(placements, idx, bounds, influence, obstacles, mask, pairs):
+def broad_phase(placements, idx, bounds, influence, obstacles, mask, pairs, lower):
     """Mark in ``mask[i, k + g]`` (k colliders = rows of ``placements``) the pairs
     (collider idx[a], obstacle geom g) that may be closer than ``influence``; their pair
-    indices i * G + g go to ``pairs[:count]``. Returns count. Rows of colliders not in
-    ``idx`` are cleared.
+    indices i * G + g go to ``pairs[:count]`` and a lower bound of their signed distance
+    to ``lower[:count]``. Returns count. Rows of colliders not in ``idx`` are cleared;
+    ``idx`` holds distinct colliders.
 
     ``placements[i]`` = [R (column-major), t] of collider i; ``bounds[i]`` = [bounding
     sphere radius, capsule half-length along local z, capsule radius]; ``obstacles[g]`` =
     [world AABB centre (3), half sizes (3), bounding capsule axis a (3), b - a (3),
-    radius].
-    A pair is kept when both lower bounds of its distance are below ``influence``: sphere
-    to AABB (cheap, rejects most pairs) and capsule to capsule (a segment-segment
-    distance, tight beside long cylinders). Both bounds round down by 1e-9 (1 + d_i).
+    radius, |b - a|]. A pair is kept when both lower bounds of its distance are below
+    ``influence``: sphere to AABB (cheap, rejects most pairs) and capsule to capsule
+    (the segment-segment distance minus both radii: the exact signed distance of the two
+    capsules, which contain the shapes, so never above the shapes' own). Both bounds
+    give away SLACK (1 m + both segment lengths), for rounding.
     """
     k, G = placements.shape[0], obstacles.shape[0]
+    if idx.size > k or pairs.size < idx.size * G or lower.size < pairs.size:
+        raise ValueError("broad_phase: more colliders than the workspace holds")
     if idx.size != k:
         mask[:k, k:k + G] = False
-    slack = 1e-9 * (1.0 + influence)
     axis = np.empty((1, 6))  # the collider capsule's axis: start, direction
     count = 0
     for a in range(idx.size):
         i = idx[a]
-        reach = bounds[i, 0] + influence + slack
+        h = bounds[i, 1]
+        reach = bounds[i, 0] + influence + SLACK * (1.0 + 2.0 * h)
         reach2 = reach * reach
         c0, c1, c2 = placements[i, 9], placements[i, 10], placements[i, 11]
-        h = bounds[i, 1]
         for c in range(3):  # centre - h z to centre + h z
             axis[0, 3 + c] = 2.0 * h * placements[i, 6 + c]
             axis[0, c] = placements[i, 9 + c] - h * placements[i, 6 + c]
@@ -99,12 +109,16 @@ def broad_phase(placements, idx, bounds, influence, obstacles, mask, pairs):
             if gap > 0.0:
                 d2 += gap * gap
             near = d2 < reach2
+            bound = 0.0
             if near:
-                reach = bounds[i, 2] + obstacles[g, 12] + influence + slack
-                near = segment_distance2(axis, 0, 0, obstacles, g, 6) < reach * reach
+                _, _, d2 = segment_closest(axis, 0, 0, obstacles, g, 6)
+                bound = (np.sqrt(d2) - bounds[i, 2] - obstacles[g, 12]
+                         - SLACK * (1.0 + 2.0 * h + obstacles[g, 13]))
+                near = bound < influence
             mask[i, k + g] = near
             if near:
                 pairs[count] = i * G + g
+                lower[count] = bound
                 count += 1
     return count
 
@@ -150,7 +164,7 @@ def jacobian_rows(P, N, J, support):
 
 
 @jit
-def gather(results, pairs, count, epa, below, owner, centre, J, support):
+def gather(results, pairs, lower, count, epa, below, owner, centre, J, support):
     """The rows of a collision step from Coal's results of ``pairs[:count]``.
 
     ``results[p]`` = [signed distance, Coal normal (robot -> obstacle), robot witness
@@ -160,8 +174,9 @@ def gather(results, pairs, count, epa, below, owner, centre, J, support):
     nv), one row per kept pair: [collider, obstacle, d, robot point (3), unit normal
     obstacle -> robot (3), obstacle point p - d n (3), distance Jacobian row (nv)] (one
     array: returning arrays costs more than filling them). Returns an empty (0, 0) F when
-    a kept pair marked in ``epa`` penetrates (its depth must be corrected first, see
-    PairWorkspace.read).
+    a kept pair penetrates and either is marked in ``epa`` or reads deeper than its lower
+    bound ``lower[r]`` (Coal's EPA stopped on a face that is not the nearest; both are
+    repaired first, see World._rows).
     """
     G = centre.shape[0]
     nv = J.shape[1]
@@ -174,7 +189,7 @@ def gather(results, pairs, count, epa, below, owner, centre, J, support):
         d = results[p, 0]
         if not d < below:
             continue
-        if d < 0.0 and epa[p]:
+        if d < 0.0 and (epa[p] or d < lower[r]):
             return np.empty((0, 0))
         collider = p // G
         if collider != current:  # pairs come grouped by collider

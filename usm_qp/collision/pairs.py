@@ -99,7 +99,9 @@ class PairWorkspace:
         self._epa_pair = np.zeros(len(self.results), dtype=bool)
         self._epa_pair[list(self.epa)] = True
         self.no_epa = np.zeros(len(self.results), dtype=bool)
-        self.pairs = np.zeros(len(self.results), dtype=np.int64)  # the broad phase's output
+        self.pairs = np.zeros(len(self.results), dtype=np.int64)  # the broad phase's output:
+        self.lower = np.zeros(len(self.results))  # candidate pairs, their distance bounds
+        self.unbounded = np.full(len(self.results), -np.inf)
         self._rows = self._map_results()
 
     def _map_results(self) -> np.ndarray | None:
@@ -147,13 +149,31 @@ class PairWorkspace:
         from ``n_colliders``: obstacle geoms), written by the broad phase."""
         return self._mask
 
-    def read(self, p: int) -> tuple[float, np.ndarray, np.ndarray]:
-        """(d, point_robot, Coal normal robot -> obstacle, a copy) of pair p."""
+    def read(self, p: int, lower: float = -np.inf) -> tuple[float, np.ndarray, np.ndarray]:
+        """(d, point_robot, Coal normal robot -> obstacle, a copy) of pair p.
+
+        A depth below ``lower`` (a lower bound of the signed distance) is Coal's EPA
+        stopping on a face that is not the nearest (seen on capsules deep in a cylinder;
+        the pair's functor also carries state from earlier queries): the pair is asked
+        again with a fresh solver (``coal.distance``), which the caller checks again.
+        """
         r = self.results[p]
         d = r.min_distance
         if d < 0.0 and p in self.epa:
             d, r = self._epa_check(p, d, r)
+        if d < lower:
+            d, r = self._fresh(p)
         return d, r.getNearestPoint1(), r.normal.copy()
+
+    def _fresh(self, p: int):
+        i, g = divmod(p, self.n_geoms)
+        M = self._oMg[i]
+        result = coal.DistanceResult()
+        d = coal.distance(self.model.geometryObjects[i].geometry,
+                          coal.Transform3s(M.rotation, M.translation),
+                          self.model.geometryObjects[self.n_colliders + g].geometry,
+                          self._geom_tf[g], self._epa_request, result)
+        return d, result
 
     @property
     def result_rows(self) -> np.ndarray | None:
@@ -166,12 +186,13 @@ class PairWorkspace:
         """Per pair: a CAP against a cylinder, whose depth :meth:`read` corrects when d < 0."""
         return self._epa_pair
 
-    def read_many(self, pairs: np.ndarray) -> np.ndarray:
+    def read_many(self, pairs: np.ndarray, lower: np.ndarray) -> np.ndarray:
         """Rows [d, Coal normal (robot -> obstacle), point 1] (k, 7) of ``pairs``, one
-        :meth:`read` per pair (the depth of a CAP inside a cylinder corrected)."""
+        :meth:`read` per pair (the depth of a CAP inside a cylinder corrected, a depth
+        below its bound in ``lower`` asked again)."""
         out = np.empty((len(pairs), 7))
-        for k, p in enumerate(pairs.tolist()):
-            d, point, normal = self.read(p)
+        for k, (p, bound) in enumerate(zip(pairs.tolist(), lower.tolist(), strict=True)):
+            d, point, normal = self.read(p, bound)
             out[k, 0], out[k, 1:4], out[k, 4:7] = d, normal, point
         return out
 

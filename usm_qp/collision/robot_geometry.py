@@ -51,8 +51,8 @@ class RobotColliders:
     collider i around its placement origin and ``capsule[i]`` = [half-length along its
     local z, radius] [m] is a capsule containing it (both for the broad phase; a CAP is
     [0, 0], a module capsule itself, a module cylinder its swept capsule);
-    ``support_mask[i]`` marks the
-    columns of zeta that move it (the joints from the base to its body).
+    ``support_mask[i]`` marks the columns of zeta that move it (the joints from the base
+    to its body).
     """
 
     robot: object  # usm_qp.Robot

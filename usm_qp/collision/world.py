@@ -176,9 +176,10 @@ class World:
         lower = np.array([g.aabb_lower for g in self._geoms])  # (G, 3) world AABBs
         upper = np.array([g.aabb_upper for g in self._geoms])
         capsule = np.array([g.capsule for g in self._geoms])  # (G, 7) [a, b, radius]
+        axis = capsule[:, 3:6] - capsule[:, :3]
         self._bounds = np.ascontiguousarray(np.column_stack([  # the broad phase's rows
-            (lower + upper) / 2, (upper - lower) / 2, capsule[:, :3],
-            capsule[:, 3:6] - capsule[:, :3], capsule[:, 6]]))
+            (lower + upper) / 2, (upper - lower) / 2, capsule[:, :3], axis, capsule[:, 6],
+            np.linalg.norm(axis, axis=1)]))
         self._centre = np.array([g.placement.translation for g in self._geoms])
         self._robot = None
 
@@ -207,6 +208,8 @@ class World:
         limit, and the nearest of them)."""
         i = self.colliders(state.robot).collider_index(name)
         F = self._rows(state, self._one[i], np.inf)
+        if not len(F):  # every Coal distance was NaN
+            raise ModelError(f"no finite distance from {name!r} to any obstacle")
         k = int(F[:, 2].argmin())
         row = F[k].copy()
         return Distance(name, self.obstacle_names[int(row[1])], float(row[2]), row[3:6],
@@ -216,52 +219,94 @@ class World:
                   influence: float = 1.0) -> Distances:
         """Every pair (robot geometry in ``names``, obstacle) with d < ``influence`` [m].
 
-        ``names`` defaults to every collider (CAPs, then modules). The broad phase
-        (compiled) skips a pair when a lower bound of its distance is ``influence`` or
-        more: the collider's bounding sphere against the geom's world AABB, then the
-        collider's capsule against the geom's bounding capsule (``ObstacleGeom.capsule``);
-        one ``pin.computeDistances`` call runs Coal on the rest. For an obstacle of
-        several geoms, the row is its nearest geom.
+        ``names`` defaults to every collider (CAPs, then modules; a name given twice
+        counts once). The broad phase (compiled) skips a pair when a lower bound of its
+        distance is ``influence`` or more: the collider's bounding sphere against the
+        geom's world AABB, then the collider's capsule against the geom's bounding capsule
+        (``ObstacleGeom.capsule``); one ``pin.computeDistances`` call runs Coal on the
+        rest. For an obstacle of several geoms, the row is its nearest geom.
         """
-        rc = self.colliders(state.robot)
-        idx = self._all if names is None else np.array(
-            [rc.collider_index(n) for n in names], dtype=np.int64)
+        influence = _influence(influence)
+        idx = self._indices(state, names)
         if not len(idx):  # nothing to query
             return Distances(np.zeros((0, kernels.COLUMNS + state.robot.nv)), self._names)
         return Distances(self._rows(state, idx, influence), self._names)
 
+    def _indices(self, state: KinematicState, names: Sequence[str] | None) -> np.ndarray:
+        """Distinct collider indices of ``names`` in their order (all colliders for None)."""
+        rc = self.colliders(state.robot)
+        if names is None:
+            return self._all
+        return np.array(list(dict.fromkeys([rc.collider_index(n) for n in names])),
+                        dtype=np.int64)
+
     def _rows(self, state: KinematicState, idx: np.ndarray, influence: float) -> np.ndarray:
-        """The rows F of :class:`Distances` for colliders ``idx`` (broad phase, Coal, gather)."""
+        """The rows F of :class:`Distances` for colliders ``idx`` (broad phase, Coal, gather).
+
+        When the gather signals a penetrating pair that needs repair (a CAP inside a
+        cylinder, or a depth below the pair's capsule bound), the pairs are read one by
+        one (:meth:`PairWorkspace.read` asks Coal again); a depth still below the bound is
+        replaced by the bounding capsules' own signed distance (:meth:`_capsule_rows`),
+        a conservative value where Coal's EPA failed twice.
+        """
         work = self._pairs
-        influence = _influence(influence)
         count = self._broad_phase(state, idx, influence)
         work.run()
-        args = (work.pairs, count, work.epa_pairs, influence, self._owner_array, self._centre,
+        args = (count, work.epa_pairs, influence, self._owner_array, self._centre,
                 state.joint_jacobians, self._rc.support_mask)
-        F = kernels.gather(work.result_rows, *args) if work.result_rows is not None else None
-        if F is None or F.shape[1] == 0:  # no result map, or a CAP inside a cylinder
-            rows = np.zeros((len(work.results), 7))  # read() corrects the CAP's depth
-            rows[work.pairs[:count]] = work.read_many(work.pairs[:count])
-            F = kernels.gather(rows, work.pairs, count, work.no_epa, *args[3:])
+        F = None
+        if work.result_rows is not None:
+            F = kernels.gather(work.result_rows, work.pairs, work.lower, *args)
+        if F is None or F.shape[1] == 0:  # no result map, or a depth to repair
+            pairs, lower = work.pairs[:count], work.lower[:count]
+            rows = np.zeros((len(work.results), 7))
+            rows[pairs] = work.read_many(pairs, lower)
+            failed = rows[pairs, 0] < lower
+            if failed.any():
+                rows[pairs[failed]] = self._capsule_rows(pairs[failed])
+            F = kernels.gather(rows, work.pairs, work.unbounded, count, work.no_epa, *args[2:])
         return F
+
+    def _capsule_rows(self, pairs: np.ndarray) -> np.ndarray:
+        """Rows [d, Coal-style normal (robot -> obstacle), robot point] of ``pairs`` from
+        the bounding capsules (collider capsule, ``ObstacleGeom.capsule``): the segments'
+        distance minus both radii, a lower bound of the shapes' signed distance (exact for
+        a capsule beside a cylinder's side). A zero normal (crossing axes) is left for
+        the gather's degenerate-normal rule."""
+        P = self._pairs.placements()
+        out = np.zeros((len(pairs), 7))
+        axis = np.zeros((1, 6))
+        for k, p in enumerate(pairs.tolist()):
+            i, g = divmod(p, len(self._geoms))
+            h, r_c = self._collider_bounds[i, 1], self._collider_bounds[i, 2]
+            z, centre = P[i, 6:9], P[i, 9:12]
+            axis[0, :3], axis[0, 3:] = centre - h * z, 2.0 * h * z
+            s, t, _ = kernels.segment_closest(axis, 0, 0, self._bounds, g, 6)
+            on_robot = axis[0, :3] + s * axis[0, 3:]
+            w = on_robot - (self._bounds[g, 6:9] + t * self._bounds[g, 9:12])
+            gap = float(np.linalg.norm(w))
+            n = w / gap if gap > 1e-12 else np.zeros(3)  # obstacle -> robot
+            out[k, 0] = gap - r_c - self._bounds[g, 12]
+            out[k, 1:4], out[k, 4:7] = -n, on_robot - r_c * n
+        return out
 
     def _broad_phase(self, state: KinematicState, idx: np.ndarray, influence: float) -> int:
         """Placements at ``state``, then the compiled broad phase: the candidate pairs in
-        ``self._pairs.pairs[:count]`` and its active-pair mask; count."""
+        ``self._pairs.pairs[:count]``, their distance bounds in ``.lower`` and its
+        active-pair mask; count."""
         work = self._pairs
         work.update(state)
         return kernels.broad_phase(work.placements(), idx, self._collider_bounds, influence,
-                                   self._bounds, work.mask, work.pairs)
+                                   self._bounds, work.mask, work.pairs, work.lower)
 
     def candidates(self, state: KinematicState, names: Sequence[str] | None = None,
                    influence: float = 1.0) -> np.ndarray:
         """(n, 2) [collider, obstacle geom] indices of the pairs the broad phase of
         :meth:`distances` hands to Coal (every pair closer than ``influence`` among them).
         Geom g is ``[g for o in world.obstacles for g in o.geoms][g]``."""
-        rc = self.colliders(state.robot)
-        idx = self._all if names is None else np.array(
-            [rc.collider_index(n) for n in names], dtype=np.int64)
-        pairs = self._pairs.pairs[:self._broad_phase(state, idx, _influence(influence))]
+        influence = _influence(influence)
+        idx = self._indices(state, names)
+        pairs = self._pairs.pairs[:self._broad_phase(state, idx, influence)]
         return np.column_stack(np.divmod(pairs, len(self._geoms)))
 
     def jacobian_rows(self, state: KinematicState, collider_idx: Sequence[int],
