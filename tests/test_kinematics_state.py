@@ -83,3 +83,23 @@ def test_out_of_another_robot_is_rejected(robot):
     other = Robot.from_mjcf(DEFAULT_ROBOT)
     with pytest.raises(ValueError, match="another robot"):
         robot.state(robot.neutral(), out=other.state(other.neutral()))
+
+
+def test_joint_jacobians_stay_live_in_the_state_and_its_copies(robot, rng):
+    """``joint_jacobians`` is a read-only view of the state's own ``data.J``: it follows
+    updates, and a deep copy or a pickled state views its own data, not the original's."""
+    import copy
+    import pickle
+
+    state = robot.state(robot.neutral())
+    copies = [copy.deepcopy(state), pickle.loads(pickle.dumps(state))]
+    for _ in range(3):
+        q = robot.random_configuration(rng)
+        for s in [state, *copies]:
+            s.update(q)
+            np.testing.assert_array_equal(s.joint_jacobians, robot.state(q).data.J)
+        q_other = robot.random_configuration(rng)
+        copies[0].update(q_other)  # the copy moves, the original does not follow
+        np.testing.assert_array_equal(state.joint_jacobians, robot.state(q).data.J)
+    with pytest.raises(ValueError):
+        state.joint_jacobians[0, 0] = 1.0

@@ -245,10 +245,22 @@ class KinematicState:
     def __init__(self, robot: Robot, q: np.ndarray):
         self.robot = robot
         self.data = robot.model.createData()
-        self.joint_jacobians = self.data.J.view()  # live: Eigen's memory, refreshed in place
-        self.joint_jacobians.flags.writeable = False
+        self._bind_jacobians()
         self._jacobians: dict[tuple[int, str], np.ndarray] = {}
         self.update(q)
+
+    def _bind_jacobians(self) -> None:
+        self.joint_jacobians = self.data.J.view()  # live: Eigen's memory, refreshed in place
+        self.joint_jacobians.flags.writeable = False
+
+    def __getstate__(self) -> dict:  # copies and pickles bind their own data's view
+        state = self.__dict__.copy()
+        del state["joint_jacobians"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_jacobians()
 
     def update(self, q: np.ndarray) -> KinematicState:
         """Recompute forward kinematics and every joint Jacobian in place at ``q``; self.
