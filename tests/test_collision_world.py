@@ -205,3 +205,22 @@ def test_cylinder_module_shape(robot, cylinder, tmp_path):
     base = np.array([-1.0 - MODULE_8[1], 0.0, 0.0])
     result = world.distance(state_with_base(robot, base), "module_8")
     assert result.distance == pytest.approx(0.5, abs=1e-9)  # flat end face, no cap radius
+
+
+def test_per_object_reads_give_the_rows_of_the_memory_maps(robot, rng):
+    """Without the verified memory maps (placements, Coal results), the per-object reads
+    give the same rows: the fallback a different Pinocchio/Coal layout would take."""
+    mapped = World.from_mjcf(SCENES_DIR / "course.xml")
+    plain = World.from_mjcf(SCENES_DIR / "course.xml")
+    plain.colliders(robot)
+    plain._pairs._placement_map = plain._pairs._rows = None  # as if the checks had failed
+    rows = 0
+    for _ in range(10):
+        q = robot.random_configuration(rng, margin=0.3)
+        q[:3] = rng.uniform([3.0, -1.0, -0.8], [13.0, 1.0, 0.8])
+        state = robot.state(q)
+        a, b = mapped.distances(state), plain.distances(state)
+        np.testing.assert_array_equal(a.F[:, :2], b.F[:, :2])
+        np.testing.assert_allclose(a.distance, b.distance, atol=1e-8)
+        rows += len(a)
+    assert rows > 50

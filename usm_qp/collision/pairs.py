@@ -3,14 +3,16 @@
 Every (robot collider, obstacle geom) pair is a Pinocchio collision pair, so one
 ``pin.computeDistances`` call runs Coal's narrow phase for all the pairs the broad phase
 activated (``GeometryData.setActiveCollisionPairs`` from a numpy mask), in C++.
-Placements, centres and results are read through live references (eigenpy returns
-internal references; ``updateGeometryPlacements`` / ``computeDistances`` refresh them in
-place). Pinocchio keeps the distance results in one contiguous ``std::vector``, so the
-workspace also maps them as one read-only numpy array of rows ``[min_distance, normal,
-nearest point 1]`` (:func:`_struct_rows`): a tick then reads every active result with
-numpy fancy indexing instead of one Python call per pair. That map relies on the memory
-layout of ``coal::DistanceResult``; it is verified value by value against Coal's own
-accessors when the workspace is built, and if the check fails the per-pair reads are used.
+Placements and results are read through live references (eigenpy returns internal
+references; ``updateGeometryPlacements`` / ``computeDistances`` refresh them in place).
+Pinocchio keeps the collider placements and the distance results in contiguous
+``std::vector``s, so the workspace maps them as read-only numpy arrays (:func:`_struct_rows`):
+rows ``[R (column-major), t]`` of the colliders' placements, and rows ``[min_distance,
+normal, nearest point 1]`` of the results, which the compiled broad phase and gather
+read with no Python call per pair. Those maps rely on the memory layouts of
+``pinocchio::SE3`` and ``coal::DistanceResult``; each is verified value by value against
+the accessors when the workspace is built, and if a check fails the per-object reads
+are used.
 """
 
 from __future__ import annotations
