@@ -89,7 +89,7 @@ class CollisionAvoidance(Task):
             return TaskRows.empty(self.name, state.robot.nv, self.kind, info)
         J = dist.J[None]  # n^T J_p(point_robot) at this state
         v = self.gain * (self.radius - dist.distance)
-        return TaskRows(self.name, J, v, v, self.kind, info)
+        return TaskRows.trusted(self.name, J, v, v, self.kind, info)  # World rows: finite
 
 
 class VelocityDamper(Task):
@@ -120,11 +120,13 @@ class VelocityDamper(Task):
         """``-J_d zeta <= xi (d - d_s) / (d_i - d_s)`` for the pairs closer than d_i."""
         state = require_state(self.name, state)
         D = self.world.distances(state, self.geometries, influence=self.influence)
-        b = self.gain * (D.distance - self.safety) / (self.influence - self.safety)
         info = {"distances": D}
         if len(D) == 0:
             return TaskRows.empty(self.name, state.robot.nv, self.kind, info)
-        return TaskRows(self.name, -D.J, np.full(len(D), -np.inf), b, self.kind, info)
+        b = self.gain * (D.distance - self.safety) / (self.influence - self.safety)
+        # the World's rows are finite (unit normals, Coal's points, d within (-inf, d_i))
+        return TaskRows.trusted(self.name, -D.J, np.full(len(D), -np.inf), b, self.kind,
+                                info)
 
 
 def collision_avoidance_tasks(world, geometries: Sequence[str] = ("cap_e", "cap_b", "cap_r"),
