@@ -300,9 +300,10 @@ def targets(rows: list[tuple[Case, float, float | None]]) -> str:
 WHY = """## What dominates, and what was done about it
 
 Every matrix here is at most 14 wide, so in numpy a tick was a few dozen calls whose
-cost is their ~1 us call overhead, not their arithmetic (the previous version of this
-page: HQP daqp 127.8 us = 1.31x pink, SRMTP 120.2 us, collision step 56 us). The hot
-paths now run compiled (numba, `usm_qp/jit.py`), one call per tick or per QP:
+cost is their ~1 us call overhead, not their arithmetic (this page before the compiled
+kernels: HQP daqp 127.8 us = 1.31x pink, SRMTP 120.2 us, collision step 56 us; before
+the capsule broad phase: collision step 30.2 us). The hot paths now run compiled (numba,
+`usm_qp/jit.py`), one call per tick or per QP:
 
 - **SRMTP** (`usm_qp/resolutions/kernels.py: srmtp_solve`): the whole eq. 3.5 cascade
   with the eq. 4.19 activation restart in one call. The augmented projectors are kept as
