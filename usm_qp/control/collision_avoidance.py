@@ -131,6 +131,7 @@ class CollisionAvoidanceController:
         self._escape_since = 0.0
         self._state = None  # one KinematicState, updated in place each tick
         self.ca_tasks: list[CollisionAvoidance] = []  # the tasks form's switched CA tasks
+        self.collision_tasks: list = []  # the tasks that query the World (timing split)
         self.directional = directional_task(robot, "end_effector", self.goal,
                                             gain=p.directional_gain)
         self.orientation = FrameOrientation(robot, "base", np.eye(3), gain=p.orientation_gain,
@@ -145,9 +146,11 @@ class CollisionAvoidanceController:
             damper = VelocityDamper(self.world, geometries, influence=p.influence,
                                     safety=p.safety, gain=p.damper_gain)
             limits = BaseVelocityLimits(self.robot, p.base_speed_limit, p.base_rate_limit)
+            self.collision_tasks = [damper]
             return [damper, JointLimits(self.robot, gain=1.0), limits]
         self.ca_tasks = [CollisionAvoidance(self.world, point, self._radius(point), p.ca_gain,
                                             self.goal) for point in p.points]
+        self.collision_tasks = list(self.ca_tasks)
         if not p.rear_joints_only:
             return list(self.ca_tasks)
         return [JointsOnly(t) if t.geometry in REAR_POINTS else t for t in self.ca_tasks]
@@ -200,9 +203,9 @@ class CollisionAvoidanceController:
         self._watch(state, t, dt)
         self._update_targets(state)
         levels = self.stack.evaluate(state)
-        t1 = time.perf_counter()
         solution = self.resolution.solve_levels(levels)
-        self._split = (t1 - t0, time.perf_counter() - t1)  # [s] evaluate, solve
+        queries = sum(task.query_s for task in self.collision_tasks)
+        self._split = (queries, time.perf_counter() - t0 - queries)  # [s] World, the rest
         if self.reached_at is None and np.linalg.norm(
                 state.position("end_effector") - self.goal) < self.params.goal_tolerance:
             self.reached_at = t
@@ -224,7 +227,7 @@ class CollisionAvoidanceController:
         t2 = time.perf_counter()
         result = self.allocator.allocate(T, tau_c)
         t3 = time.perf_counter()
-        collision = self._split[0]  # the stack's evaluation (collision queries)
+        collision = self._split[0]  # the collision tasks' World queries (Coal and rows)
         timing = {"kinematics": t1 - t0, "collision": collision,
                   "solve": t2 - t1 - collision, "allocation": t3 - t2}
         return ControlOutput(thrust=result.u, joint_ref=self.joint_ref.copy(), V_r=V_r,

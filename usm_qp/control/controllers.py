@@ -19,6 +19,10 @@ from usm_qp.control.dynamic import DynamicController, PoseLoop
 from usm_qp.errors import ModelError
 from usm_qp.kinematics import Robot
 
+# Parts of a tick's wall time [s] in ControlOutput.timing: the state, T(q) and M11; the
+# collision tasks' World queries (Coal and their rows; 0 without obstacles); the rest of
+# the IK (targets, the other tasks' rows, the resolution) and the dynamic controller; the
+# thrust allocation.
 TIMING_PARTS = ("kinematics", "collision", "solve", "allocation")
 
 

@@ -17,6 +17,7 @@ penetrating), which equals eq. 4.16's ||p_o - p_CAP|| whenever the CAP is outsid
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -59,6 +60,7 @@ class CollisionAvoidance(Task):
         self.gain = check_gain(self.name, gain, 1)
         self.goal = None if goal is None else check_vector(self.name, "goal", goal, 3)
         self.active = False
+        self.query_s = 0.0  # [s] wall time of the last World query
 
     def set_goal(self, goal) -> None:
         """New desired position [m] (world) for the deactivation rule eq. 4.20."""
@@ -80,7 +82,9 @@ class CollisionAvoidance(Task):
     def rows(self, state=None) -> TaskRows:
         """``n^T J_p zeta = K_CA (R_o - sigma)`` while active, zero rows otherwise."""
         state = require_state(self.name, state)
+        t0 = time.perf_counter()
         dist = self.world.distance(state, self.geometry)
+        self.query_s = time.perf_counter() - t0  # [s] the World's query, for timing splits
         was = self.active
         active = self.update_activation(dist.distance, dist.normal, dist.point_robot)
         info = {"distance": dist.distance, "obstacle": dist.obstacle, "active": active,
@@ -115,11 +119,14 @@ class VelocityDamper(Task):
             raise TaskError(f"task {name!r}: safety distance d_s = {self.safety} must be "
                             f"below the influence distance d_i = {self.influence}")
         self.gain = _positive(name, "gain xi", gain)
+        self.query_s = 0.0  # [s] wall time of the last World query
 
     def rows(self, state=None) -> TaskRows:
         """``-J_d zeta <= xi (d - d_s) / (d_i - d_s)`` for the pairs closer than d_i."""
         state = require_state(self.name, state)
+        t0 = time.perf_counter()
         D = self.world.distances(state, self.geometries, influence=self.influence)
+        self.query_s = time.perf_counter() - t0  # [s] the World's query, for timing splits
         info = {"distances": D}
         if len(D) == 0:
             return TaskRows.empty(self.name, state.robot.nv, self.kind, info)
