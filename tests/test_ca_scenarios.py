@@ -77,3 +77,24 @@ def test_hqp_dampers_keep_every_cap_beyond_d_s(robot, world):
     assert min(closest.values()) >= d_s - 0.02  # every CAP at every step
     assert min(closest.values()) < d_s + 0.3  # ... and the dampers did have to act
     assert final.position("end_effector")[0] > 6.5  # and it got past
+
+
+@pytest.mark.parametrize("form", ["tasks", "damper"])
+def test_timing_splits_the_world_queries_from_the_rest(robot, world, form):
+    """ControlOutput.timing: 'collision' is the collision tasks' World queries, measured
+    inside the tasks, and the four parts add up to at most the tick's wall time."""
+    import time
+
+    controller = CollisionAvoidanceController(robot, world, GOAL, SRMTP() if form == "tasks"
+                                              else HQP(solver="daqp"), DynamicController(),
+                                              ThrustAllocator("pinv"), AvoidanceParams(form=form))
+    q = robot.neutral()
+    q[:3] = [4.5, 0.3, 0.0]  # near the cylinder: the queries find pairs
+    for _ in range(3):
+        t0 = time.perf_counter()
+        out = controller(q, np.zeros(robot.nv), 0.0, DT)
+        wall = time.perf_counter() - t0
+        parts = out.timing
+        assert parts["collision"] == sum(t.query_s for t in controller.collision_tasks) > 0
+        assert all(v >= 0 for v in parts.values()) and sum(parts.values()) <= wall
+    assert len(controller.collision_tasks) == (3 if form == "tasks" else 1)
