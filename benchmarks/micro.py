@@ -329,7 +329,7 @@ the capsule broad phase: collision step 30.2 us). The hot paths now run compiled
   `pin.computeDistances` on ~19 pairs: ~1 us per capsule-cylinder GJK at tolerance 1e-9
   when the configurations take turns as here (the same configuration repeated reads
   ~40 % faster: the CPU learns GJK's branches; GJK's initial guess makes no difference).
-  Without any pair within d_i the step costs ~4 us (docs/collision.md).
+  Without any pair within d_i the step costs ~4.5 us (docs/collision.md).
 - **Not used**: the eigenvalues of the Gram matrix J J^T (they square the condition
   number, so the rank cut at 1e-9 sigma_max cannot be read off them) and LAPACK's
   `dgelsy` (its rank cut is relative and estimated, unlike RANK_TOL * max(1, sigma_max)

@@ -224,3 +224,30 @@ def test_per_object_reads_give_the_rows_of_the_memory_maps(robot, rng):
         np.testing.assert_allclose(a.distance, b.distance, atol=1e-8)
         rows += len(a)
     assert rows > 50
+
+
+def test_sphere_inside_a_module_cylinder_takes_the_end_face(robot, tmp_path):
+    """Coal's sphere-cylinder routine counts only the radial depth (-(r + R) = -0.385
+    here); a sphere centred on module_8's axis 2 cm inside its front face needs only
+    0.02 + R to get out through that face."""
+    R = 0.3
+    x = MODULE_8[1] - 0.02
+    world = obstacle_scene(tmp_path, f'<body name="obstacle_s" pos="{x} 0 0">'
+                                     f'<geom type="sphere" size="{R}"/></body>', "ball")
+    world = World(world.obstacles, module_shape="cylinder")
+    result = world.distance(state_with_base(robot, np.zeros(3)), "module_8")
+    assert result.distance == pytest.approx(-(0.02 + R), abs=1e-6)
+
+
+def test_the_same_placements_give_the_same_rows_whatever_came_before(robot, rng):
+    """Each query starts GJK afresh (Pinocchio's cached guesses are off): a state's rows
+    are bitwise the same after any other queries."""
+    world = World.from_mjcf(SCENES_DIR / "course.xml")
+    states = []
+    for _ in range(6):
+        q = robot.random_configuration(rng, margin=0.3)
+        q[:3] = rng.uniform([3.0, -1.0, -0.8], [13.0, 1.0, 0.8])
+        states.append(robot.state(q))
+    first = [world.distances(s).F.copy() for s in states]
+    for s, F in zip(states[::-1], first[::-1], strict=True):
+        np.testing.assert_array_equal(world.distances(s).F, F)

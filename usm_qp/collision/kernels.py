@@ -16,9 +16,7 @@ from usm_qp.jit import jit
 NORMAL_MIN2 = 0.25  # a Coal normal with |n|^2 below this (or NaN) is degenerate
 UP = (0.0, 0.0, 1.0)  # last resort for a degenerate normal (world +z)
 COLUMNS = 12  # F columns before the Jacobian row (see gather)
-
-
-SLACK = 1e-6  # [m per m of segment length, + 1 m]: what the broad phase's bounds give away
+SLACK = 1e-6  # what the broad phase's bounds give away for rounding: SLACK (1 m + lengths)
 
 
 @jit
@@ -28,9 +26,9 @@ def segment_closest(P, a, i, Q, b, j):
     zero direction is a point).
 
     Ericson's parameters (Real-Time Collision Detection, 5.1.9): the unconstrained
-    minimiser, clamped in s, then t, then s again. Rounding makes the distance an
-    overestimate by at most ~1e-7 m per m of segment length (nearly parallel segments,
-    where s is ill-conditioned); see SLACK.
+    minimiser, clamped in s, then t, then s again. Rounding can make the distance an
+    overestimate where the segments are nearly parallel (s is ill-conditioned there):
+    measured up to ~5e-9 m per m of segment length, far under SLACK.
     """
     u0, u1, u2 = P[a, i + 3], P[a, i + 4], P[a, i + 5]
     v0, v1, v2 = Q[b, j + 3], Q[b, j + 4], Q[b, j + 5]
@@ -78,8 +76,9 @@ def broad_phase(placements, idx, bounds, influence, obstacles, mask, pairs, lowe
     radius, |b - a|]. A pair is kept when both lower bounds of its distance are below
     ``influence``: sphere to AABB (cheap, rejects most pairs) and capsule to capsule
     (the segment-segment distance minus both radii: the exact signed distance of the two
-    capsules, which contain the shapes, so never above the shapes' own). Both bounds
-    give away SLACK (1 m + both segment lengths), for rounding.
+    capsules, which contain the shapes, so never above the shapes' own). For rounding,
+    the sphere test gives away SLACK (1 m + the collider's length), the capsule test
+    SLACK (1 m + both lengths).
     """
     k, G = placements.shape[0], obstacles.shape[0]
     if idx.size > k or pairs.size < idx.size * G or lower.size < pairs.size:
@@ -174,9 +173,9 @@ def gather(results, pairs, lower, count, epa, below, owner, centre, J, support):
     nv), one row per kept pair: [collider, obstacle, d, robot point (3), unit normal
     obstacle -> robot (3), obstacle point p - d n (3), distance Jacobian row (nv)] (one
     array: returning arrays costs more than filling them). Returns an empty (0, 0) F when
-    a kept pair penetrates and either is marked in ``epa`` or reads deeper than its lower
-    bound ``lower[r]`` (Coal's EPA stopped on a face that is not the nearest; both are
-    repaired first, see World._rows).
+    a kept pair needs repair first (World._rows): it penetrates and either is marked in
+    ``epa`` or reads deeper than its lower bound ``lower[r]`` (Coal's EPA stopped on a
+    face that is not the nearest), or its witness point is not finite.
     """
     G = centre.shape[0]
     nv = J.shape[1]
@@ -191,6 +190,9 @@ def gather(results, pairs, lower, count, epa, below, owner, centre, J, support):
             continue
         if d < 0.0 and (epa[p] or d < lower[r]):
             return np.empty((0, 0))
+        if not (np.isfinite(results[p, 4]) and np.isfinite(results[p, 5])
+                and np.isfinite(results[p, 6])):
+            return np.empty((0, 0))  # no witness point: repaired like a failed depth
         collider = p // G
         if collider != current:  # pairs come grouped by collider
             best[:] = -1

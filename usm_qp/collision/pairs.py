@@ -17,7 +17,9 @@ are used.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import warnings
 
 import coal
 import numpy as np
@@ -25,6 +27,25 @@ import pinocchio as pin
 
 from usm_qp.collision.robot_geometry import RobotColliders
 from usm_qp.collision.scene import ObstacleGeom
+
+
+def _configure(request: coal.DistanceRequest, tolerance: float) -> coal.DistanceRequest:
+    """Signed distances at GJK/EPA ``tolerance`` [m], each query from GJK's default start.
+
+    Pinocchio turns ``enable_cached_gjk_guess`` on: every query then starts from the
+    previous one's separating direction, so the same placements can give different
+    answers (deep in a cylinder, depths apart by a metre). Off, a pair's answer depends
+    on its placements only; it costs no time here (benchmarks/collision.py).
+    """
+    request.enable_signed_distance = True
+    request.gjk_tolerance = tolerance
+    request.epa_tolerance = tolerance
+    request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # the flag's name is deprecated
+        with contextlib.suppress(AttributeError):  # a Coal without the flag does not cache
+            request.enable_cached_gjk_guess = False
+    return request
 
 
 def _address(view: np.ndarray) -> int:
@@ -70,9 +91,7 @@ class PairWorkspace:
         self.model = model
         self.data = pin.GeometryData(model)
         for request in self.data.distanceRequests:
-            request.enable_signed_distance = True
-            request.gjk_tolerance = tolerance
-            request.epa_tolerance = tolerance
+            _configure(request, tolerance)
         self._mask = np.zeros((model.ngeoms, model.ngeoms), dtype=bool)
         self._oMg = self.data.oMg.tolist()  # live references (see module docstring)
         robot = colliders.robot  # placements at the model's default data, to check the map
@@ -89,15 +108,24 @@ class PairWorkspace:
         # radial depth (it ignores the caps) and GJK/EPA on a zero-size capsule sometimes
         # picks a cap that is farther; the true depth is the smaller, so for a CAP inside
         # a cylinder both run and the larger signed distance wins (see _epa_check).
-        self._point = coal.Capsule(0.0, 0.0)  # the functors keep raw pointers to it
-        self._epa_request = self.data.distanceRequests[0]
+        # The same holds for a sphere obstacle against a module cylinder: the sphere runs
+        # again as a zero-length capsule of its radius.
+        self._epa_request = _configure(coal.DistanceRequest(), tolerance)
         self._epa_result = coal.DistanceResult()
-        self.epa = {
-            i * self.n_geoms + g: coal.ComputeDistance(self._point, geom.shape)
-            for i, obj in enumerate(colliders.geometry.geometryObjects)
-            if isinstance(obj.geometry, coal.Sphere)
-            for g, geom in enumerate(geoms) if geom.kind == "cylinder"
-        }
+        self._spheres = []  # the zero-length capsules: the functors keep raw pointers
+        self.epa = {}
+        for i, obj in enumerate(colliders.geometry.geometryObjects):
+            for g, geom in enumerate(geoms):
+                robot_shape, shape = obj.geometry, geom.shape
+                if isinstance(robot_shape, coal.Sphere) and geom.kind == "cylinder":
+                    self._spheres.append(coal.Capsule(robot_shape.radius, 0.0))
+                    functor = coal.ComputeDistance(self._spheres[-1], shape)
+                elif isinstance(robot_shape, coal.Cylinder) and geom.kind == "sphere":
+                    self._spheres.append(coal.Capsule(shape.radius, 0.0))
+                    functor = coal.ComputeDistance(robot_shape, self._spheres[-1])
+                else:
+                    continue
+                self.epa[i * self.n_geoms + g] = functor
         self._epa_pair = np.zeros(len(self.results), dtype=bool)
         self._epa_pair[list(self.epa)] = True
         self.no_epa = np.zeros(len(self.results), dtype=bool)
@@ -151,31 +179,14 @@ class PairWorkspace:
         from ``n_colliders``: obstacle geoms), written by the broad phase."""
         return self._mask
 
-    def read(self, p: int, lower: float = -np.inf) -> tuple[float, np.ndarray, np.ndarray]:
-        """(d, point_robot, Coal normal robot -> obstacle, a copy) of pair p.
-
-        A depth below ``lower`` (a lower bound of the signed distance) is Coal's EPA
-        stopping on a face that is not the nearest (seen on capsules deep in a cylinder;
-        the pair's functor also carries state from earlier queries): the pair is asked
-        again with a fresh solver (``coal.distance``), which the caller checks again.
-        """
+    def read(self, p: int) -> tuple[float, np.ndarray, np.ndarray]:
+        """(d, point_robot, Coal normal robot -> obstacle, a copy) of pair p (for a
+        sphere inside a cylinder, the better of Coal's two answers; see _epa_check)."""
         r = self.results[p]
         d = r.min_distance
         if d < 0.0 and p in self.epa:
             d, r = self._epa_check(p, d, r)
-        if d < lower:
-            d, r = self._fresh(p)
         return d, r.getNearestPoint1(), r.normal.copy()
-
-    def _fresh(self, p: int):
-        i, g = divmod(p, self.n_geoms)
-        M = self._oMg[i]
-        result = coal.DistanceResult()
-        d = coal.distance(self.model.geometryObjects[i].geometry,
-                          coal.Transform3s(M.rotation, M.translation),
-                          self.model.geometryObjects[self.n_colliders + g].geometry,
-                          self._geom_tf[g], self._epa_request, result)
-        return d, result
 
     @property
     def result_rows(self) -> np.ndarray | None:
@@ -188,13 +199,12 @@ class PairWorkspace:
         """Per pair: a CAP against a cylinder, whose depth :meth:`read` corrects when d < 0."""
         return self._epa_pair
 
-    def read_many(self, pairs: np.ndarray, lower: np.ndarray) -> np.ndarray:
+    def read_many(self, pairs: np.ndarray) -> np.ndarray:
         """Rows [d, Coal normal (robot -> obstacle), point 1] (k, 7) of ``pairs``, one
-        :meth:`read` per pair (the depth of a CAP inside a cylinder corrected, a depth
-        below its bound in ``lower`` asked again)."""
+        :meth:`read` per pair (the depth of a sphere inside a cylinder corrected)."""
         out = np.empty((len(pairs), 7))
-        for k, (p, bound) in enumerate(zip(pairs.tolist(), lower.tolist(), strict=True)):
-            d, point, normal = self.read(p, bound)
+        for k, p in enumerate(pairs.tolist()):
+            d, point, normal = self.read(p)
             out[k, 0], out[k, 1:4], out[k, 4:7] = d, normal, point
         return out
 

@@ -208,7 +208,7 @@ class World:
         limit, and the nearest of them)."""
         i = self.colliders(state.robot).collider_index(name)
         F = self._rows(state, self._one[i], np.inf)
-        if not len(F):  # every Coal distance was NaN
+        if not len(F):  # no finite Coal distance (NaN or inf)
             raise ModelError(f"no finite distance from {name!r} to any obstacle")
         k = int(F[:, 2].argmin())
         row = F[k].copy()
@@ -243,11 +243,12 @@ class World:
     def _rows(self, state: KinematicState, idx: np.ndarray, influence: float) -> np.ndarray:
         """The rows F of :class:`Distances` for colliders ``idx`` (broad phase, Coal, gather).
 
-        When the gather signals a penetrating pair that needs repair (a CAP inside a
-        cylinder, or a depth below the pair's capsule bound), the pairs are read one by
-        one (:meth:`PairWorkspace.read` asks Coal again); a depth still below the bound is
-        replaced by the bounding capsules' own signed distance (:meth:`_capsule_rows`),
-        a conservative value where Coal's EPA failed twice.
+        When the gather signals a pair that needs repair (a sphere inside a cylinder, a
+        depth below the pair's capsule bound, a non-finite witness point), the pairs are
+        read one by one (:meth:`PairWorkspace.read` corrects the sphere's depth); a depth
+        still below the bound, which Coal's EPA gives when it stops on a face that is not
+        the nearest, is replaced by the bounding capsules' own signed distance
+        (:meth:`_capsule_rows`): a conservative value.
         """
         work = self._pairs
         count = self._broad_phase(state, idx, influence)
@@ -260,8 +261,8 @@ class World:
         if F is None or F.shape[1] == 0:  # no result map, or a depth to repair
             pairs, lower = work.pairs[:count], work.lower[:count]
             rows = np.zeros((len(work.results), 7))
-            rows[pairs] = work.read_many(pairs, lower)
-            failed = rows[pairs, 0] < lower
+            rows[pairs] = work.read_many(pairs)
+            failed = (rows[pairs, 0] < lower) | ~np.isfinite(rows[pairs, 4:7]).all(axis=1)
             if failed.any():
                 rows[pairs[failed]] = self._capsule_rows(pairs[failed])
             F = kernels.gather(rows, work.pairs, work.unbounded, count, work.no_epa, *args[2:])
@@ -271,8 +272,8 @@ class World:
         """Rows [d, Coal-style normal (robot -> obstacle), robot point] of ``pairs`` from
         the bounding capsules (collider capsule, ``ObstacleGeom.capsule``): the segments'
         distance minus both radii, a lower bound of the shapes' signed distance (exact for
-        a capsule beside a cylinder's side). A zero normal (crossing axes) is left for
-        the gather's degenerate-normal rule."""
+        a module capsule beside a cylinder's side, loose for boxes and ellipsoids). Axes
+        that cross take their common normal (:meth:`_crossing_normal`)."""
         P = self._pairs.placements()
         out = np.zeros((len(pairs), 7))
         axis = np.zeros((1, 6))
@@ -285,10 +286,21 @@ class World:
             on_robot = axis[0, :3] + s * axis[0, 3:]
             w = on_robot - (self._bounds[g, 6:9] + t * self._bounds[g, 9:12])
             gap = float(np.linalg.norm(w))
-            n = w / gap if gap > 1e-12 else np.zeros(3)  # obstacle -> robot
+            n = w / gap if gap > 1e-12 else self._crossing_normal(axis[0], g)
             out[k, 0] = gap - r_c - self._bounds[g, 12]
             out[k, 1:4], out[k, 4:7] = -n, on_robot - r_c * n
         return out
+
+    def _crossing_normal(self, axis: np.ndarray, g: int) -> np.ndarray:
+        """Obstacle -> robot normal of two crossing capsule axes: their common normal,
+        turned towards the collider's centre (zero when the axes are parallel: the
+        gather's degenerate-normal rule then decides)."""
+        n = np.cross(axis[3:], self._bounds[g, 9:12])
+        norm = float(np.linalg.norm(n))
+        if norm < 1e-12 * (1.0 + np.linalg.norm(axis[3:]) * self._bounds[g, 13]):
+            return np.zeros(3)
+        away = axis[:3] + 0.5 * axis[3:] - (self._bounds[g, 6:9] + 0.5 * self._bounds[g, 9:12])
+        return (n if n @ away >= 0.0 else -n) / norm
 
     def _broad_phase(self, state: KinematicState, idx: np.ndarray, influence: float) -> int:
         """Placements at ``state``, then the compiled broad phase: the candidate pairs in
