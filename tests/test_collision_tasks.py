@@ -130,3 +130,18 @@ def test_ca_task_checks_its_numbers(robot, world):
         CollisionAvoidance(world, "cap_e").rows()
     with pytest.raises(ModelError, match="unknown robot geometry"):
         CollisionAvoidance(world, "nose").rows(robot.state(robot.neutral()))
+
+
+def test_a_gain_changed_to_nan_after_construction_is_refused(robot):
+    world = World.from_mjcf(SCENES_DIR / "single_cylinder.xml")
+    q = robot.neutral()
+    q[:3] = [4.0, 0.3, 0.0]
+    state = robot.state(q)
+    damper = VelocityDamper(world, influence=3.0)
+    ca = CollisionAvoidance(world, "cap_e", radius=3.0)
+    assert damper.rows(state).dim > 0 and ca.rows(state).dim == 1  # both have rows here
+    damper.gain, ca.gain = float("nan"), np.array([np.nan])
+    with pytest.raises(TaskError, match="damper bounds not finite"):
+        damper.rows(state)
+    with pytest.raises(TaskError, match="desired rate not finite"):
+        ca.rows(state)

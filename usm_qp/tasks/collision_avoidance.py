@@ -17,6 +17,7 @@ penetrating), which equals eq. 4.16's ||p_o - p_CAP|| whenever the CAP is outsid
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 
@@ -93,7 +94,10 @@ class CollisionAvoidance(Task):
             return TaskRows.empty(self.name, state.robot.nv, self.kind, info)
         J = dist.J[None]  # n^T J_p(point_robot) at this state
         v = self.gain * (self.radius - dist.distance)
-        return TaskRows.trusted(self.name, J, v, v, self.kind, info)  # World rows: finite
+        if not math.isfinite(v[0]):  # the World's rows are finite: a gain set to NaN?
+            raise TaskError(f"task {self.name!r}: desired rate not finite (gain "
+                            f"{self.gain!r}, R_o {self.radius!r})")
+        return TaskRows.trusted(self.name, J, v, v, self.kind, info)
 
 
 class VelocityDamper(Task):
@@ -131,7 +135,9 @@ class VelocityDamper(Task):
         if len(D) == 0:
             return TaskRows.empty(self.name, state.robot.nv, self.kind, info)
         b = self.gain * (D.distance - self.safety) / (self.influence - self.safety)
-        # the World's rows are finite (unit normals, Coal's points, d within (-inf, d_i))
+        if not math.isfinite(b.sum()):  # the World's rows are finite: a gain set to NaN?
+            raise TaskError(f"task {self.name!r}: damper bounds not finite (gain "
+                            f"{self.gain!r}, d_s {self.safety!r}, d_i {self.influence!r})")
         return TaskRows.trusted(self.name, -D.J, np.full(len(D), -np.inf), b, self.kind,
                                 info)
 
