@@ -63,6 +63,16 @@ def segment_closest(P, a, i, Q, b, j):
 
 
 @jit
+def collider_axis(placements, bounds, i, axis):
+    """axis[0] = [start, direction] of collider i's capsule axis: its centre -/+ h z
+    (``placements[i]`` = [R column-major, t], h = ``bounds[i, 1]``)."""
+    h = bounds[i, 1]
+    for c in range(3):
+        axis[0, 3 + c] = 2.0 * h * placements[i, 6 + c]
+        axis[0, c] = placements[i, 9 + c] - h * placements[i, 6 + c]
+
+
+@jit
 def broad_phase(placements, idx, bounds, influence, obstacles, mask, pairs, lower):
     """Mark in ``mask[i, k + g]`` (k colliders = rows of ``placements``) the pairs
     (collider idx[a], obstacle geom g) that may be closer than ``influence``; their pair
@@ -93,9 +103,7 @@ def broad_phase(placements, idx, bounds, influence, obstacles, mask, pairs, lowe
         reach = bounds[i, 0] + influence + SLACK * (1.0 + 2.0 * h)
         reach2 = reach * reach
         c0, c1, c2 = placements[i, 9], placements[i, 10], placements[i, 11]
-        for c in range(3):  # centre - h z to centre + h z
-            axis[0, 3 + c] = 2.0 * h * placements[i, 6 + c]
-            axis[0, c] = placements[i, 9 + c] - h * placements[i, 6 + c]
+        collider_axis(placements, bounds, i, axis)
         for g in range(G):
             d2 = 0.0
             gap = abs(c0 - obstacles[g, 0]) - obstacles[g, 3]

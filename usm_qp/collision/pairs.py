@@ -137,8 +137,8 @@ class PairWorkspace:
     def _map_results(self) -> np.ndarray | None:
         """The (pairs, 7) map [min_distance, normal, nearest point 1] of every result.
 
-        The layout is checked on a scratch GeometryData (so that this workspace's results,
-        and their GJK warm starts, are untouched): after a query of every pair, its map
+        The layout is checked on a scratch GeometryData (so that this workspace's results
+        are untouched): after a query of every pair, its map
         must equal Coal's accessors bit for bit. None if it does not (or no map exists).
         """
         scratch = pin.GeometryData(self.model)
@@ -196,7 +196,8 @@ class PairWorkspace:
 
     @property
     def epa_pairs(self) -> np.ndarray:
-        """Per pair: a CAP against a cylinder, whose depth :meth:`read` corrects when d < 0."""
+        """Per pair: a sphere against a cylinder (a CAP in an obstacle cylinder, a sphere
+        obstacle in a module cylinder), whose depth :meth:`read` corrects when d < 0."""
         return self._epa_pair
 
     def read_many(self, pairs: np.ndarray) -> np.ndarray:

@@ -171,8 +171,8 @@ class World:
         self.tolerance = float(tolerance)
         self.obstacle_names = [o.name for o in self.obstacles]
         self._geoms = [g for o in self.obstacles for g in o.geoms]
-        self._owner = [i for i, o in enumerate(self.obstacles) for _ in o.geoms]
-        self._owner_array = np.array(self._owner, dtype=np.intp)
+        self._owner_array = np.array([i for i, o in enumerate(self.obstacles) for _ in o.geoms],
+                                     dtype=np.intp)  # the obstacle of each geom
         lower = np.array([g.aabb_lower for g in self._geoms])  # (G, 3) world AABBs
         upper = np.array([g.aabb_upper for g in self._geoms])
         capsule = np.array([g.capsule for g in self._geoms])  # (G, 7) [a, b, radius]
@@ -279,9 +279,8 @@ class World:
         axis = np.zeros((1, 6))
         for k, p in enumerate(pairs.tolist()):
             i, g = divmod(p, len(self._geoms))
-            h, r_c = self._collider_bounds[i, 1], self._collider_bounds[i, 2]
-            z, centre = P[i, 6:9], P[i, 9:12]
-            axis[0, :3], axis[0, 3:] = centre - h * z, 2.0 * h * z
+            r_c = self._collider_bounds[i, 2]
+            kernels.collider_axis(P, self._collider_bounds, i, axis)
             s, t, _ = kernels.segment_closest(axis, 0, 0, self._bounds, g, 6)
             on_robot = axis[0, :3] + s * axis[0, 3:]
             w = on_robot - (self._bounds[g, 6:9] + t * self._bounds[g, 9:12])
