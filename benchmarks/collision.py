@@ -5,9 +5,8 @@ broad phase + narrow phase (Coal, signed) + distance Jacobians (compiled around 
 ``World.distances(state, influence=d_i)`` from an already computed KinematicState.
 Configurations: seeded, bent, collision-free (every geometry >= 5 cm from every obstacle),
 the base along the course's centre line (most have many pairs inside d_i). The
-configurations take turns call by call (as in a control loop, where every tick differs:
-a configuration repeated thousands of times reads ~40 % faster, the CPU having learnt
-GJK's branches). Prints the median and quartiles per call, and the broad phase's pairs.
+configurations take turns call by call (as in a control loop, every tick differs).
+Prints the median and quartiles per call, and the broad phase's pairs.
 
     .venv/bin/python benchmarks/collision.py [--influence 1.0] [--repeat 2000] [--tolerance 1e-9]
 """

@@ -326,10 +326,11 @@ the capsule broad phase: collision step 30.2 us). The hot paths now run compiled
   test alone handed 447); one `gather` kernel reads Coal's results in place (the verified
   memory map), fixes degenerate normals and writes every field of `Distances`, Jacobian
   rows included, into one array. What is left is Coal's narrow phase,
-  `pin.computeDistances` on ~19 pairs: ~1 us per capsule-cylinder GJK at tolerance 1e-9
-  when the configurations take turns as here (the same configuration repeated reads
-  ~40 % faster: the CPU learns GJK's branches; GJK's initial guess makes no difference).
-  Without any pair within d_i the step costs ~4.5 us (docs/collision.md).
+  `pin.computeDistances` on ~19 pairs: ~1 us per capsule-cylinder GJK at tolerance 1e-9,
+  GJK started from the shapes' bounding-box centres (deterministic; Pinocchio's default
+  cached guesses made a repeated configuration read twice as fast but the answers depend
+  on what ran before). Without any pair within d_i the step costs ~4.5 us; the figures
+  behind these lines: `benchmarks/collision_facts.py`, docs/collision.md.
 - **Not used**: the eigenvalues of the Gram matrix J J^T (they square the condition
   number, so the rank cut at 1e-9 sigma_max cannot be read off them) and LAPACK's
   `dgelsy` (its rank cut is relative and estimated, unlike RANK_TOL * max(1, sigma_max)

@@ -30,17 +30,19 @@ from usm_qp.collision.scene import ObstacleGeom
 
 
 def _configure(request: coal.DistanceRequest, tolerance: float) -> coal.DistanceRequest:
-    """Signed distances at GJK/EPA ``tolerance`` [m], each query from GJK's default start.
+    """Signed distances at GJK/EPA ``tolerance`` [m], GJK started from the shapes' centres.
 
     Pinocchio turns ``enable_cached_gjk_guess`` on: every query then starts from the
     previous one's separating direction, so the same placements can give different
-    answers (deep in a cylinder, depths apart by a metre). Off, a pair's answer depends
-    on its placements only; it costs no time here (benchmarks/collision.py).
+    answers (deep in a cylinder, depths apart by a metre). Here GJK starts from the
+    difference of the shapes' local bounding-box centres (``BoundingVolumeGuess``: the
+    shapes need ``computeLocalAABB``), which depends on the placements only; it is ~7 %
+    faster than the default start (benchmarks/collision_facts.py).
     """
     request.enable_signed_distance = True
     request.gjk_tolerance = tolerance
     request.epa_tolerance = tolerance
-    request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+    request.gjk_initial_guess = coal.GJKInitialGuess.BoundingVolumeGuess
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)  # the flag's name is deprecated
         with contextlib.suppress(AttributeError):  # a Coal without the flag does not cache
@@ -88,6 +90,8 @@ class PairWorkspace:
         for i in range(k):
             for g in range(self.n_geoms):
                 model.addCollisionPair(pin.CollisionPair(i, k + g))
+        for obj in model.geometryObjects:
+            obj.geometry.computeLocalAABB()  # for GJK's bounding-volume start (_configure)
         self.model = model
         self.data = pin.GeometryData(model)
         for request in self.data.distanceRequests:
@@ -119,9 +123,11 @@ class PairWorkspace:
                 robot_shape, shape = obj.geometry, geom.shape
                 if isinstance(robot_shape, coal.Sphere) and geom.kind == "cylinder":
                     self._spheres.append(coal.Capsule(robot_shape.radius, 0.0))
+                    self._spheres[-1].computeLocalAABB()
                     functor = coal.ComputeDistance(self._spheres[-1], shape)
                 elif isinstance(robot_shape, coal.Cylinder) and geom.kind == "sphere":
                     self._spheres.append(coal.Capsule(shape.radius, 0.0))
+                    self._spheres[-1].computeLocalAABB()
                     functor = coal.ComputeDistance(robot_shape, self._spheres[-1])
                 else:
                     continue
