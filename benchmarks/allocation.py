@@ -12,12 +12,15 @@ from __future__ import annotations
 
 import argparse
 import re
+from pathlib import Path
 
 import numpy as np
 
 from usm_qp import DEFAULT_ROBOT, Robot
 from usm_qp.control.allocation import ThrustAllocator
-from usm_qp.paths import PROJECT_ROOT
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
 
 DOC = PROJECT_ROOT / "docs" / "simulation.md"
 

@@ -14,14 +14,17 @@ import dataclasses
 import platform
 import re
 import timeit
+from pathlib import Path
 
 import numpy as np
 
 from usm_qp import DEFAULT_ROBOT, Robot
-from usm_qp.paths import PROJECT_ROOT, TASKS_DIR
+from usm_qp.paths import TASKS_DIR
 from usm_qp.scenarios import load_scenario, run_scenario
 from usm_qp.scenarios.metrics import peak_rss_mb
 from usm_qp.simulation import Simulator
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 DOC = PROJECT_ROOT / "docs" / "simulation.md"
 FIGURE = PROJECT_ROOT / "docs" / "figures" / "station_keeping.png"

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from usm_qp.cli import main
-from usm_qp.paths import TASKS_DIR
+from usm_qp.paths import ROBOTS_DIR, TASKS_DIR
 
 BASES = {p.stem: re.sub(r"(?m)^duration_s = .*$", "duration_s = 0.05", p.read_text())
          for p in sorted(TASKS_DIR.glob("*.toml"))}
@@ -73,7 +73,9 @@ CLI_EXTRAS = st.sampled_from([
 
 
 def _check_case(tmp, text: str, extra: list[str], capsys) -> None:
-    path = tmp / "case.toml"
+    (tmp / "tasks").mkdir()  # beside a robots/ link, as in the package: ../robots/... resolves
+    (tmp / "robots").symlink_to(ROBOTS_DIR, target_is_directory=True)
+    path = tmp / "tasks" / "case.toml"
     path.write_text(text)
     out = tmp / "out"
     try:

@@ -161,7 +161,7 @@ def test_output_path_that_is_a_file(tmp_path, capsys):
 
 
 def test_scenario_reference_is_current():
-    from usm_qp.paths import PROJECT_ROOT
+    PROJECT_ROOT = Path(__file__).resolve().parents[1]
     from usm_qp.scenarios.loading import schema_markdown
 
     committed = (PROJECT_ROOT / "docs" / "scenario_reference.md").read_text()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -111,7 +112,7 @@ def test_benchmark_runs_headless(capsys):
     """benchmarks/collision.py, in a few calls (the numbers are in docs/collision.md)."""
     import importlib.util
 
-    from usm_qp.paths import PROJECT_ROOT
+    PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
     spec = importlib.util.spec_from_file_location(
         "collision_benchmark", PROJECT_ROOT / "benchmarks" / "collision.py")

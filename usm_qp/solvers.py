@@ -19,7 +19,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as spa
 
-from usm_qp.errors import SolverNotFound, UsmQpError
+from usm_qp.errors import QPSolveError, SolverNotFound
 
 
 @dataclass(frozen=True)
@@ -61,18 +61,6 @@ BACKENDS: dict[str, Backend] = {
         Backend("mosek", "mosek"),
     )
 }
-
-
-class QPSolveError(UsmQpError, RuntimeError):
-    """A back-end returned no solution (infeasible, unbounded, or it failed).
-
-    ``reason``: ``"no solution"`` (an answer without a solution) or ``"error"`` (the
-    back-end raised).
-    """
-
-    def __init__(self, message: str, reason: str = "no solution"):
-        super().__init__(message)
-        self.reason = reason
 
 
 def register_backend(name: str, function: Callable, options: dict | None = None) -> Backend:

@@ -17,7 +17,7 @@ from pathlib import Path
 from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
-from usm_qp.paths import DEFAULT_ROBOT, PROJECT_ROOT
+from usm_qp.paths import DEFAULT_ROBOT
 
 CONTROL_MODES = ("none", "open_loop", "station_keeping", "path_following",
                  "collision_avoidance")
@@ -135,7 +135,7 @@ class Configuration:
 class Avoidance:
     """Collision avoidance towards a goal (thesis 4.2; velocity dampers beyond it)."""
 
-    scene: str = F("", "obstacle scene MJCF (it includes the robot), relative to the project")
+    scene: str = F("", "obstacle scene MJCF (it includes the robot), relative to this file")
     goal: tuple[float, ...] = F((), "end-effector goal [x, y, z] [m]")
     form: str = F("", "tasks (thesis CA tasks) or damper (HQP); empty: by resolution")
     points: tuple[str, ...] = F(("cap_e", "cap_b", "cap_r"), "protected CAPs (or modules)",
@@ -211,7 +211,7 @@ class Scenario:
     name: str = F(..., "scenario name (the default output folder)")
     duration_s: float = F(..., "simulated time [s], at most a day", gt=0.0, le=86400.0)
     description: str = F("", "one line")
-    robot: str = F("", "robot MJCF, relative to the project; empty: the Eely")
+    robot: str = F("", "robot MJCF, relative to this file; empty: the Eely")
     resolution: str = F("srmtp", "srmtp, hqp or weighted (one QP)")
     resolution_solver: str = F("daqp", "QP back-end of the HQP / weighted QP")
     resolution_damping: float = F(0.05, "damping lambda of either resolution; 0: exact", ge=0.0)
@@ -231,13 +231,19 @@ class Scenario:
     faults: Faults = field(default_factory=Faults)
     source: str = F("", "the file it came from (set by the loader)")
 
+    def resolve(self, path: str) -> Path:
+        """``path`` as written in the scenario file: relative to the file's folder (to the
+        working folder for a scenario built in Python, without a source)."""
+        base = Path(self.source).parent if self.source else Path.cwd()
+        return (base / path).resolve()
+
     @property
     def robot_path(self) -> Path:
-        """Absolute path of the robot MJCF."""
-        return DEFAULT_ROBOT if not self.robot else (PROJECT_ROOT / self.robot).resolve()
+        """Absolute path of the robot MJCF (relative paths: from the scenario's folder)."""
+        return DEFAULT_ROBOT if not self.robot else self.resolve(self.robot)
 
     @property
     def scene_path(self) -> Path | None:
         """Absolute path of the obstacle scene MJCF (it includes the robot), if any."""
         scene = self.avoidance.scene
-        return (PROJECT_ROOT / scene).resolve() if scene else None
+        return self.resolve(scene) if scene else None

@@ -18,13 +18,9 @@ import mujoco
 import numpy as np
 
 from usm_qp.control.controllers import TIMING_PARTS
-from usm_qp.errors import UsmQpError
+from usm_qp.errors import DivergenceError
 from usm_qp.simulation.faults import FaultSchedule, ThrusterFault
 from usm_qp.simulation.simulator import Simulator
-
-
-class DivergenceError(UsmQpError):
-    """The simulated state became non-finite (or MuJoCo rejected its acceleration)."""
 
 
 @dataclass
