@@ -127,10 +127,21 @@ class TaskRows:
 
 
 class Task(ABC):
-    """A control task: name, kind, and its rows at the current kinematic state."""
+    """A control task: name, kind, and its rows at the current kinematic state.
+
+    Subclasses call ``super().__init__(name, kind)``, which validates both.
+    """
 
     name: str
     kind: TaskKind
+
+    def __init__(self, name: str, kind: TaskKind):
+        if not isinstance(name, str) or not name:
+            raise TaskError(f"task name must be a non-empty string, got {name!r}")
+        if not isinstance(kind, TaskKind):
+            raise TaskError(f"task {name!r}: kind must be a TaskKind, got {kind!r}")
+        self.name = name
+        self.kind = kind
 
     @abstractmethod
     def rows(self, state=None) -> TaskRows:
