@@ -11,14 +11,21 @@ Every number that page quotes besides the benchmark table comes from this script
 4. deep penetration on 400 seeded random course configurations: penetrating rows and
    how many Coal's EPA put below the capsule bound (rows replaced by the bound);
 5. EPA accuracy for a straight robot lying along a horizontal course cylinder, at
-   EPA's default 128 iterations and at 1000.
+   EPA's default 128 iterations and at 1000;
+6. self-collision: how close each guarded module pair of the Eely can come within its
+   joint limits (projected gradient descent on the joint angles from seeded starts);
+7. Coal's normal for two capsules whose axes cross (0 or an arbitrary unit vector);
+8. (``--closed-loop``) the collision-avoidance controller in MuJoCo (ca_single_tb with
+   other goals and starts) with and without ``[avoidance] self_collision``: the closest
+   guarded module pair over each run, both resolutions.
 
-    .venv/bin/python benchmarks/collision_facts.py      (~10 s)
+    .venv/bin/python benchmarks/collision_facts.py [--closed-loop]     (~35 s, +~80 s)
 """
 
 from __future__ import annotations
 
 import importlib.util
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -26,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from usm_qp import DEFAULT_ROBOT, Robot
-from usm_qp.collision import World, kernels
+from usm_qp.collision import ModulePairs, World, kernels
 from usm_qp.paths import SCENES_DIR
 
 COURSE = SCENES_DIR / "course.xml"
@@ -150,6 +157,80 @@ def coaxial(robot) -> None:
               f"{errors[0]:.1e} m on the axis, {errors[1]:.1e} m 1 mm off it")
 
 
+def fold_reach(robot, starts: int = 16, steps: int = 300) -> None:
+    """Per guarded pair: the smallest distance found by descending it along its own
+    Jacobian row (step 0.02 rad, clipped to the joint limits) from seeded starts."""
+    pairs = ModulePairs(robot, safety=0.05)
+    lower, upper = robot.joint_lower, robot.joint_upper
+    rng = np.random.default_rng(0)
+    best = {}
+    for k, pair in enumerate(pairs.pairs):
+        i, j = pairs._first[k], pairs._second[k]
+        for _ in range(starts):
+            q = robot.neutral()
+            q[7:] = rng.uniform(lower, upper)
+            for _ in range(steps):
+                D = pairs.distances(robot.state(q))
+                row = int(np.flatnonzero((D.pair_index[:, 0] == i) & (D.pair_index[:, 1] == j))[0])
+                g = D.J[row, 6:]
+                q[7:] = np.clip(q[7:] - 0.02 * g / (np.linalg.norm(g) + 1e-12), lower, upper)
+                best[pair] = min(best.get(pair, np.inf), float(D.distance[row]))
+    order = sorted(best, key=best.get)
+    print(f"6. closest approach within the joint limits ({starts} starts x {steps} steps per "
+          f"pair): {order[0]} {best[order[0]]:.3f} m, next {order[1]} {best[order[1]]:.3f} m; "
+          f"pairs that reach below 0.05 / 0.1 / 0.3 m: "
+          f"{sum(v < 0.05 for v in best.values())} / {sum(v < 0.1 for v in best.values())} / "
+          f"{sum(v < 0.3 for v in best.values())} of {len(best)}")
+
+
+def crossing_normals() -> None:
+    """Coal's result for two r = 0.085 capsules whose axes cross (no unique normal)."""
+    import coal
+
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    a, b = coal.Capsule(0.085, 0.5), coal.Capsule(0.085, 0.5)
+    found = []
+    for angle in (np.pi / 2, np.pi / 3, 0.3):
+        c, s = np.cos(angle), np.sin(angle)
+        turn = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+        result = coal.DistanceResult()
+        d = coal.distance(a, coal.Transform3s(), b, coal.Transform3s(turn, np.zeros(3)),
+                          request, result)
+        found.append(f"{np.degrees(angle):.0f} deg: d {d:.3f}, normal {np.round(result.normal, 3)}")
+    print("7. crossing capsule axes (common normal +-x): " + "; ".join(found))
+
+
+def closed_loop(robot) -> None:
+    """Closest guarded module pair [m] over closed-loop runs that ask for a fold."""
+    from usm_qp.paths import TASKS_DIR
+    from usm_qp.scenarios import load_scenario, run_scenario
+
+    coil = [65.0, -41.0, 65.0, -4.0, -65.0, 65.0, -65.0, 19.0]  # examples/self_collision_fold
+    curled = "[" + ",".join(f"{0.8 * a:.2f}" for a in coil) + "]"
+    cases = {"goal behind": ["avoidance.goal=[-8.0,0.5,0.0]"],
+             "goal beside the tail": ["avoidance.goal=[-1.2,0.4,0.0]"],
+             "curled start, goal past the tail": ["avoidance.goal=[-0.6,-0.9,-0.85]",
+                                                  f"initial.joints_deg={curled}"]}
+    pairs = ModulePairs(robot, safety=0.05)
+    for case, sets in cases.items():
+        found = []
+        for resolution in ("srmtp", "hqp"):
+            for on in ("false", "true"):
+                scenario = load_scenario(TASKS_DIR / "ca_single_tb.toml", resolution=resolution,
+                                         sets=[*sets, "duration_s=30.0",
+                                               f"avoidance.self_collision={on}"])
+                log = run_scenario(scenario, robot).log
+                rows = [pairs.distances(robot.state(q)) for q in log.q[::2]]
+                closest = min(float(D.distance.min()) for D in rows)
+                head_tail = min(float(D.distance[k]) for D in rows  # the one pair that folds
+                                for k in range(len(D)) if D.pairs[k] == ("module_0", "module_8"))
+                found.append(f"{resolution} {'with' if on == 'true' else 'without'} "
+                             f"{closest:.3f} / {head_tail:.3f}")
+        print(f"8. closed loop, {case}: closest guarded pair / module_0-module_8 [m]: "
+              + ", ".join(found))
+
+
 def main() -> None:
     robot = Robot.from_mjcf(DEFAULT_ROBOT)
     states = _configurations(robot, World.from_mjcf(COURSE))
@@ -158,7 +239,11 @@ def main() -> None:
     tolerance(robot, states)
     deep_penetration(robot)
     coaxial(robot)
+    fold_reach(robot)
+    crossing_normals()
     print(f"(SLACK = {kernels.SLACK:g} m per m of segment length)")
+    if "--closed-loop" in sys.argv[1:]:
+        closed_loop(robot)
 
 
 if __name__ == "__main__":

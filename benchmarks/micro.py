@@ -14,6 +14,9 @@ already computed state, on the configurations of ``benchmarks/collision.py``.
 
     .venv/bin/python benchmarks/micro.py [--ticks 3000] [--out docs/benchmarks.md]
 
+It rewrites its own section of the page (between the markers of
+``benchmarks/micro_report.py``) and leaves the rest as it is.
+
 A new timing is one more entry in ``cases()``. Every case runs in the same process, the
 cases taking turns in rounds, so a load change on the machine hits them all alike.
 """
@@ -22,8 +25,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import os
-import platform
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -40,6 +42,9 @@ from usm_qp.stack import Stack
 from usm_qp.tasks import FramePosition, JointPosture, LinearInequality, Task, TaskKind, TaskRows
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import micro_report  # noqa: E402 - the page's text and tables, beside this script
+
 CAPS = ("cap_e", "cap_b", "cap_r")
 Tick = Callable[[object], object]
 DAMPER_RATES = np.array([0.05, 0.5, 0.5])  # xi (d - d_s) / (d_i - d_s) per CAP [m/s]
@@ -80,17 +85,16 @@ def _damper_jacobian(state, fids, ee_goal) -> np.ndarray:
 class DamperRows(Task):
     """Velocity dampers ``-n^T J_p zeta <= rate`` on the three CAPs, from the state."""
 
-    kind = TaskKind.INEQUALITY
-
     def __init__(self, robot: Robot, ee_goal: np.ndarray, name: str = "collision"):
-        self.name, self.ee_goal = name, np.asarray(ee_goal, dtype=float)
+        super().__init__(name, TaskKind.INEQUALITY)
+        self.ee_goal = np.asarray(ee_goal, dtype=float)
         self.fids = [robot.frame_id(c) for c in CAPS]
         self._lower = np.full(len(CAPS), -np.inf)
 
-    def rows(self, state=None) -> TaskRows:
+    def rows(self, state) -> TaskRows:
         """``-n^T J_p zeta <= DAMPER_RATES`` at ``state``."""
         J = _damper_jacobian(state, self.fids, self.ee_goal)
-        return TaskRows.trusted(self.name, J, self._lower, DAMPER_RATES, self.kind)
+        return TaskRows(self.name, J, self._lower, DAMPER_RATES, self.kind)
 
 
 def usm_tick(resolution, diagnostics: bool = False,
@@ -203,10 +207,14 @@ def cases() -> list[Case]:
            Case("kinematics + Stack.evaluate (rows, no solve)", rows_tick, "rows"),
            Case("SRMTP (eq. 3.5, damping 1e-3)", usm_tick(SRMTP(damping=1e-3)), "srmtp"),
            Case("SRMTP, fresh state + stack rebuilt per tick",
-                usm_tick(SRMTP(damping=1e-3), fresh=True), "srmtp")]
+                usm_tick(SRMTP(damping=1e-3), fresh=True), "srmtp"),
+           Case("SRMTP, numpy reference (kernel=\"numpy\")",
+                usm_tick(SRMTP(damping=1e-3, kernel="numpy")), "srmtp-reference")]
     out += [Case(f"HQP {s}", usm_tick(HQP(solver=s)), "hqp") for s in solvers]
     if "daqp" in solvers:
-        out += [Case("HQP daqp, fresh state + stack rebuilt per tick",
+        out += [Case("HQP daqp, numpy reference (kernel=\"numpy\")",
+                     usm_tick(HQP(solver="daqp", kernel="numpy")), "hqp-reference"),
+                Case("HQP daqp, fresh state + stack rebuilt per tick",
                      usm_tick(HQP(solver="daqp"), fresh=True), "hqp-variant"),
                 Case("HQP daqp via qpsolvers (no native API)",
                      usm_tick(HQP(solver="daqp", primal_tol=1e-9)), "hqp-variant"),
@@ -251,106 +259,6 @@ def median_ticks(ticks: list[Tick], inputs: list[list], n: int,
     return [float(np.median(t)) for t in times]
 
 
-def table(rows: list[tuple[Case, float, float | None]]) -> str:
-    """The Markdown table: median tick, its solve part, ratio to the fastest pink case."""
-    pink = [t for c, t, _ in rows if c.group == "pink"]
-    ref = min(pink) if pink else None
-    lines = ["| case | median per tick [us] | of which solve [us] | vs best pink |",
-             "|---|---:|---:|---:|"]
-    for case, t, solve in rows:
-        ratio = f"{t / ref:.2f}x" if ref else "-"
-        solve_us = f"{1e6 * solve:.1f}" if solve is not None else "-"
-        lines.append(f"| {case.name} | {1e6 * t:.1f} | {solve_us} | {ratio} |")
-    return "\n".join(lines)
-
-
-def targets(rows: list[tuple[Case, float, float | None]]) -> str:
-    """Issue 3 and 4's acceptance checks, read off the same run."""
-    def best(group):
-        found = [(t, s, c) for c, t, s in rows if c.group == group]
-        return min(found, key=lambda x: x[0]) if found else None
-
-    lines = []
-    pink, hqp, srmtp, coll = best("pink"), best("hqp"), best("srmtp"), best("collision")
-    if pink and hqp:
-        ratio = hqp[0] / pink[0]
-        lines.append(f"- Issue 3, HQP <= 1.0x pink: best HQP ({hqp[2].name}) "
-                     f"{1e6 * hqp[0]:.1f} us per tick vs {pink[2].name} {1e6 * pink[0]:.1f} us"
-                     f" = {ratio:.2f}x: {'met' if ratio <= 1.0 else 'missed'}.")
-    if srmtp:
-        t, s, _ = srmtp
-        lines.append(f"- Issue 3, SRMTP <= 50 us: the solve (Solution.time_s) {1e6 * s:.1f} us "
-                     f"({'met' if s <= 50e-6 else 'missed'}); the full tick (kinematics + rows"
-                     f" + solve) {1e6 * t:.1f} us ({'met' if t <= 50e-6 else 'missed'}).")
-    if coll:
-        lines.append(f"- Issue 4, collision step <= 30 us: {1e6 * coll[0]:.1f} us "
-                     f"({'met' if coll[0] <= 30e-6 else 'missed'}).")
-    kin, rows_ = best("kinematics"), best("rows")
-    if kin and rows_ and hqp and srmtp:
-        lines.append(
-            f"- Where an IK tick goes: kinematics {1e6 * kin[0]:.1f} us (reused state), "
-            f"kinematics + rows {1e6 * rows_[0]:.1f} us, HQP solve {1e6 * hqp[1]:.1f} us, "
-            f"SRMTP solve {1e6 * srmtp[1]:.1f} us; the HQP tick costs "
-            f"{1e6 * (hqp[0] - rows_[0] - hqp[1]):.1f} us more than kinematics + rows + "
-            "solve timed apart (Solution bookkeeping, and more Python code per tick than "
-            "stays hot in the CPU caches).")
-    return "\n".join(lines)
-
-
-WHY = """## What dominates, and what was done about it
-
-Every matrix here is at most 14 wide, so in numpy a tick was a few dozen calls whose
-cost is their ~1 us call overhead, not their arithmetic (this page before the compiled
-kernels: HQP daqp 127.8 us = 1.31x pink, SRMTP 120.2 us, collision step 56 us; before
-the capsule broad phase: collision step 30.2 us). The hot paths now run compiled (numba,
-`usm_qp/jit.py`), one call per tick or per QP:
-
-- **SRMTP** (`usm_qp/resolutions/kernels.py: srmtp_solve`): the whole eq. 3.5 cascade
-  with the eq. 4.19 activation restart in one call. The augmented projectors are kept as
-  matrices, N_k = N_(k-1) - R R^T with R an orthonormal basis of the row space of
-  J_k N_(k-1), from a one-sided Jacobi SVD of the (14 x 3) transpose: ~1 us, where
-  LAPACK's gesdd costs ~2 us of fixed overhead even on a 3 x 3 and ~4 us on 3 x 13.
-- **HQP** (`hqp_step`): the cascade runs compiled and returns only to hand a level's QP
-  to the back-end (here one daqp call, at the end-effector level that the collision row
-  blocks) and resume. Null-space bases: Householder QR of J^T (complete Q) and a Jacobi
-  SVD of the small triangle; the posture level's 8 x 8 rank-7 least squares is a Jacobi
-  SVD (~6 us; gesdd ~9 us).
-- **Rows**: `Stack.evaluate` packs every task's rows in one concatenation (J, then both
-  bounds) with the per-shape layout (equality flags, level offsets) cached; LevelRows are
-  built only when read (reports, the weighted QP). FramePosition and JointPosture build
-  their rows in one step.
-- **Collision step** (`usm_qp/collision/kernels.py`): the broad phase (bounding sphere
-  vs AABB, then the collider's capsule vs the obstacle geom's bounding capsule, a
-  segment-segment distance) writes Pinocchio's active-pair mask directly, and hands Coal
-  only pairs truly within d_i here (372 for 372 on these configurations; the sphere-AABB
-  test alone handed 447); one `gather` kernel reads Coal's results in place (the verified
-  memory map), fixes degenerate normals and writes every field of `Distances`, Jacobian
-  rows included, into one array. What is left is Coal's narrow phase,
-  `pin.computeDistances` on ~19 pairs: ~1 us per capsule-cylinder GJK at tolerance 1e-9,
-  GJK started from the shapes' bounding-box centres (deterministic; Pinocchio's default
-  cached guesses made a repeated configuration read twice as fast but the answers depend
-  on what ran before). Without any pair within d_i the step costs ~4.5 us; the figures
-  behind these lines: `benchmarks/collision_facts.py`, docs/collision.md.
-- **Not used**: the eigenvalues of the Gram matrix J J^T (they square the condition
-  number, so the rank cut at 1e-9 sigma_max cannot be read off them) and LAPACK's
-  `dgelsy` (its rank cut is relative and estimated, unlike RANK_TOL * max(1, sigma_max)
-  on singular values). The Jacobi and Householder routines are checked against numpy's
-  SVD in tests/test_kernels.py."""
-
-
-def _machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{cpu}, {os.cpu_count()} logical cores (shared, noisy), Python "
-            f"{platform.python_version()}, numpy {np.__version__}")
-
-
 def main(argv: list[str] | None = None) -> None:
     """Time every case and write docs/benchmarks.md."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -379,36 +287,11 @@ def main(argv: list[str] | None = None) -> None:
     solves = [float(np.median(t.solve_s)) if getattr(t, "solve_s", None) else None
               for t in ticks]
     rows = list(zip(all_cases, medians, solves, strict=True))
-    text, checks = table(rows), targets(rows)
-    print(text)
-    print(checks)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(
-        "# Micro benchmark: one IK tick\n\n"
-        f"Median over {args.ticks} ticks per case, every case in the same run, taking turns "
-        f"in 10 rounds, on {_machine()}. Single-threaded BLAS is not forced; numbers "
-        "move by +-10 % between runs on this machine, compare rows of one table only.\n\n"
-        "**What is measured.** 'median per tick' is the whole tick `q -> zeta`: the "
-        "kinematics (`robot.state(q, out=state)`, i.e. FK + every joint Jacobian, updated "
-        "in place), evaluating the stack's rows (`Stack.evaluate`), and the resolution. "
-        "'of which solve' is the resolution's own time (`Solution.time_s`), without "
-        "kinematics and row building; per-level diagnostics are computed only when "
-        "`.levels` is read. The stack: collision-like inequalities (3 velocity-damper rows "
-        "from the state, one of which blocks the end effector, so HQP solves a QP and "
-        "SRMTP activates a row), end-effector position, rear position, posture. pink "
-        "(`Configuration.update` + `solve_ik`) solves the same three equality tasks as one "
-        "weighted QP (no collision rows, its default joint limits). 'fresh state + stack "
-        "rebuilt' is the tick as the previous version of this script wrote it (a new "
-        "`robot.state(q)`, whose `createData` alone costs ~25 us, and a new Stack per "
-        "tick). The collision step is `World.distances(state, influence=1.0)` for 3 CAPs + "
-        "9 module capsules against the 8 cylinders of `robots/scenes/course.xml`, from an "
-        "already computed state, on the 20 configurations of `benchmarks/collision.py` "
-        "(broad phase, Coal narrow phase, Jacobian rows).\n\n"
-        f"{text}\n\n## Targets (issues 3 and 4), from this run\n\n{checks}\n\n"
-        f"{WHY}\n\n"
-        "Regenerate with:\n\n    .venv/bin/python benchmarks/micro.py\n"
-    )
-    print(f"wrote {args.out}")
+    section = micro_report.page(rows, args.ticks)
+    print(micro_report.table(rows))
+    print(micro_report.targets(rows))
+    micro_report.write_section(args.out, section)
+    print(f"wrote the micro-benchmark section of {args.out}")
 
 
 if __name__ == "__main__":

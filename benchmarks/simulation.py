@@ -10,7 +10,6 @@ of docs/simulation.md and writes docs/figures/station_keeping.png.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import platform
 import re
 import timeit
@@ -59,8 +58,7 @@ def run_all(robot: Robot, repeat: int) -> list[tuple[str, dict]]:
                          ("drift", None), ("surge", None)):
         s = load_scenario(TASKS_DIR / f"{name}.toml")
         if method:
-            s = dataclasses.replace(s, allocation=dataclasses.replace(s.allocation,
-                                                                      method=method))
+            s = s.replace(allocation=s.allocation.replace(method=method))
         runs = [run_scenario(s, robot) for _ in range(repeat)]
         best = max(runs, key=lambda r: r.metrics["realtime_factor"])
         rows.append((f"{name} ({s.allocation.method})" if method else name, best))

@@ -1,8 +1,9 @@
-"""A new task in 20 lines: hold the end effector at a depth (one row), solved by the HQP.
+"""A new task in 15 lines: hold a frame at a depth (one row), solved by the HQP.
 
 A task supplies its value sigma(q) and Jacobian J (thesis eq. 3.1-3.2); FeedbackTask
-turns them into the CLIK rows J zeta = K (sigma_d - sigma) (eq. 3.4). The script checks
-the Jacobian against finite differences on the manifold, then solves a stack with it.
+validates the name, dimension and gain and turns them into the CLIK rows
+J zeta = K (sigma_d - sigma) (eq. 3.4). The script checks the Jacobian against finite
+differences on the manifold, then solves a stack with it and checks the row holds.
 
     python examples/custom_task.py
 """
@@ -15,24 +16,23 @@ import pinocchio as pin
 from usm_qp import DEFAULT_ROBOT, Robot
 from usm_qp.resolutions import HQP
 from usm_qp.stack import Stack
-from usm_qp.tasks import FeedbackTask, FramePosition, JointPosture, TaskKind
+from usm_qp.tasks import FeedbackTask, FramePosition, JointPosture
 
 
 class Depth(FeedbackTask):
-    """z of a frame in the world [m] (depth is -z), desired ``depth``."""
+    """z of a frame in the world [m] (depth is -z), desired -depth (thesis eq. 3.4)."""
 
-    dim = 1
-    kind = TaskKind.EQUALITY
-
-    def __init__(self, robot, frame: str, depth: float, gain: float = 1.0):
-        self.robot, self.frame, self.name = robot, frame, f"depth[{frame}]"
-        self.desired, self.gain, self.rate = np.array([-depth]), np.array([gain]), np.zeros(1)
+    def __init__(self, robot: Robot, frame: str, depth: float, gain: float = 1.0):
+        super().__init__(f"depth[{frame}]", dim=1, gain=gain, desired=[-depth])
+        self.frame = robot.frame_id(frame)  # FrameNotFound on a bad name
 
     def value(self, state) -> np.ndarray:
-        return state.position(self.frame)[2:3]
+        """sigma = z [m] of the frame origin in the world."""
+        return state.data.oMf[self.frame].translation[2:3].copy()
 
     def jacobian(self, state) -> np.ndarray:
-        return state.jacobian(self.frame, "world")[2:3]
+        """The z row of the frame's world-aligned position Jacobian, 1 x nv."""
+        return state.frame_jacobian(self.frame, "world")[2:3]
 
 
 def main() -> None:

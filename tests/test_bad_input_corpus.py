@@ -1,4 +1,4 @@
-"""A fuzzed corpus of bad scenario files and CLI arguments (issue 8, item 1).
+"""A fuzzed corpus of bad scenario files and CLI arguments.
 
 Every case ends with exit status 0 and complete outputs, or exit status 2 with exactly
 one line on stderr and no output folder (nor a temporary one) left behind; never a

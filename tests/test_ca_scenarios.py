@@ -37,7 +37,7 @@ def closed_loop(robot, world, resolution, params, y0: float, seconds: float):
     """Kinematic loop; returns the controller, per-CAP minimum distances, final state."""
     controller = CollisionAvoidanceController(robot, world, GOAL, resolution,
                                               DynamicController(), ThrustAllocator("pinv"),
-                                              params, stop_at_goal=True)
+                                              params)  # stop_at_goal: true by default
     q = robot.neutral()
     q[:3] = [2.0, y0, 0.0]
     closest = dict.fromkeys(CAPS, np.inf)
@@ -98,3 +98,38 @@ def test_timing_splits_the_world_queries_from_the_rest(robot, world, form):
         assert parts["collision"] == sum(t.query_s for t in controller.collision_tasks) > 0
         assert all(v >= 0 for v in parts.values()) and sum(parts.values()) <= wall
     assert len(controller.collision_tasks) == (3 if form == "tasks" else 1)
+
+
+@pytest.mark.parametrize("robot_file", ["eely.xml", "usm7.xml"])
+def test_rear_points_come_from_the_kinematic_tree(robot_file):
+    """The points of the thesis' rear problem are the geometries on the chain from the
+    base to the rear frame: the robot's rear modules (read from its MJCF) and the CAPs
+    on them, for the Eely and for a robot with another module count."""
+    from usm_qp.control.collision_avoidance import rear_points
+    from usm_qp.kinematics import Robot
+    from usm_qp.paths import ROBOTS_DIR
+
+    robot = Robot.from_mjcf(ROBOTS_DIR / robot_file)
+    world = World.from_mjcf(SCENES_DIR / "obstacles" / "single_cylinder.xml")
+    rear = rear_points(robot, world)
+    colliders = world.colliders(robot)
+    assert rear & set(colliders.module_names) == set(robot.rear_modules)
+    caps = set(colliders.names[:colliders.n_caps])
+    state = robot.state(robot.neutral())
+    behind = {c for c in caps  # CAPs behind the base along the body's x axis, straight
+              if (state.rotation("base").T @ (state.position(c) - state.position("base")))[0]
+              < -0.05}
+    assert rear & caps == behind == {"cap_r"}
+
+
+def test_points_default_to_the_robots_caps_and_unknown_ones_are_refused(robot, world):
+    from usm_qp.errors import ControlError
+
+    ctl = CollisionAvoidanceController(robot, world, GOAL, SRMTP(), DynamicController(),
+                                       ThrustAllocator("pinv"))
+    colliders = world.colliders(robot)
+    assert ctl.points == colliders.names[:colliders.n_caps] == ("cap_e", "cap_b", "cap_r")
+    with pytest.raises(ControlError, match="unknown geometry 'module_99'; valid: cap_e"):
+        CollisionAvoidanceController(robot, world, GOAL, SRMTP(), DynamicController(),
+                                     ThrustAllocator("pinv"),
+                                     AvoidanceParams(points=("module_99",)))

@@ -1,4 +1,4 @@
-"""Kinematic closed loop (pin.integrate, no dynamics) past an upright cylinder (SPEC 6).
+"""Kinematic closed loop (robot.integrate, no dynamics) past an upright cylinder (thesis 5.4.1).
 
 The end-effector is driven by the thesis' directional task towards a goal straight behind
 the cylinder of ``single_cylinder.xml``; collision avoidance is either the whole-body
@@ -8,7 +8,6 @@ velocity damper under HQP or the thesis' CA tasks with activation rules under SR
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from usm_qp.collision import World
@@ -43,7 +42,7 @@ def closed_loop(robot, world, stack, resolution):
         if np.linalg.norm(state.position("cap_e") - GOAL) < 0.05:
             break
         zeta = resolution.solve(stack, state).zeta
-        q = pin.integrate(robot.model, q, zeta * DT)
+        q = robot.integrate(q, zeta, DT)
     return closest, robot.state(q)
 
 

@@ -11,6 +11,7 @@ import pytest
 
 from usm_qp import ModelError
 from usm_qp.collision import World, load_obstacles
+from usm_qp.errors import StateError
 from usm_qp.paths import SCENES_DIR
 
 
@@ -31,7 +32,7 @@ def test_shipped_scenes(scene, obstacles, geoms):
 
 
 def test_course_matches_the_thesis_description():
-    """5 vertical + 3 horizontal cylinders of 1 m diameter (thesis 5.4.2, SPEC 8)."""
+    """5 vertical + 3 horizontal cylinders of 1 m diameter (thesis 5.4.2)."""
     geoms = [o.geoms[0] for o in load_obstacles(SCENES_DIR / "course.xml")]
     assert all(g.kind == "cylinder" and g.shape.radius == 0.5 for g in geoms)
     axis_z = [abs(g.placement.rotation[2, 2]) for g in geoms]
@@ -106,6 +107,42 @@ def test_bad_influence_distance_is_refused(robot, influence):
     world = World.from_mjcf(SCENES_DIR / "single_cylinder.xml")
     with pytest.raises(ModelError, match="influence distance must be"):
         world.distances(robot.state(robot.neutral()), influence=influence)
+
+
+def test_bad_calls_raise_the_projects_errors_naming_the_argument(robot):
+    """Every public World call: a UsmQpError subclass whose message names the call and
+    the argument (StateError for per-call data, ModelError for the model)."""
+    world = World.from_mjcf(SCENES_DIR / "single_cylinder.xml")
+    state = robot.state(robot.neutral())
+    cases = [
+        (StateError, "World.distance: state must be a KinematicState",
+         lambda: world.distance(robot.neutral(), "cap_e")),
+        (StateError, "World.distances: state must be a KinematicState",
+         lambda: world.distances(None)),
+        (ModelError, "names must be a list of robot geometries",
+         lambda: world.distances(state, "cap_e")),
+        (ModelError, "World.colliders: robot must be a usm_qp.Robot",
+         lambda: world.colliders("eely")),
+        (StateError, "collider_idx must be indices below 12",
+         lambda: world.jacobian_rows(state, [12], np.zeros((1, 3)), np.zeros((1, 3)))),
+        (StateError, "jacobian_rows: points must be 1 x 3",
+         lambda: world.jacobian_rows(state, [0], np.zeros((2, 3)), np.zeros((1, 3)))),
+        (StateError, "jacobian_rows: normals contains NaN",
+         lambda: world.jacobian_rows(state, [0], np.zeros((1, 3)), np.full((1, 3), np.nan))),
+        (StateError, "point_distance: point must have 3 numbers",
+         lambda: world.point_distance([1.0, 2.0])),
+        (StateError, "distance_jacobian: result must be a Distance",
+         lambda: world.distance_jacobian(state, 0.5)),
+        (ModelError, "World: tolerance must be > 0",
+         lambda: World(world.obstacles, tolerance=0.0)),
+        (ModelError, "World: tolerance must be a number",
+         lambda: World(world.obstacles, tolerance="tight")),
+        (ModelError, "World: obstacles must be a list of Obstacle",
+         lambda: World(["obstacle_cylinder"])),
+    ]
+    for error, match, call in cases:
+        with pytest.raises(error, match=match):
+            call()
 
 
 def test_benchmark_runs_headless(capsys):

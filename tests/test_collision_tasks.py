@@ -7,6 +7,7 @@ import pytest
 
 from usm_qp import ModelError, TaskError
 from usm_qp.collision import World
+from usm_qp.errors import StateError
 from usm_qp.paths import SCENES_DIR
 from usm_qp.tasks.base import TaskKind
 from usm_qp.tasks.collision_avoidance import (
@@ -126,8 +127,8 @@ def test_ca_task_checks_its_numbers(robot, world):
         CollisionAvoidance(world, "cap_e", gain=-1.0)
     with pytest.raises(TaskError, match="goal"):
         CollisionAvoidance(world, "cap_e", goal=[1.0, 2.0])
-    with pytest.raises(TaskError, match="needs a KinematicState"):
-        CollisionAvoidance(world, "cap_e").rows()
+    with pytest.raises(StateError, match="state must be a KinematicState"):
+        CollisionAvoidance(world, "cap_e").rows(None)
     with pytest.raises(ModelError, match="unknown robot geometry"):
         CollisionAvoidance(world, "nose").rows(robot.state(robot.neutral()))
 

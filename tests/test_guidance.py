@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from usm_qp.errors import ConfigError
+from usm_qp.errors import GuidanceError
 from usm_qp.guidance import (
+    GuidanceParams,
+    GuidanceWarning,
     LineOfSightGuidance,
     WaypointPath,
     desired_rotation,
     end_references,
     los_vector,
+    switch_distance_bounds,
 )
 
 
@@ -58,13 +63,12 @@ def test_path_distance_matches_dense_sampling(rng):
 
 
 def test_bad_paths_are_rejected():
-    with pytest.raises(ConfigError, match="at least two"):
+    with pytest.raises(GuidanceError, match="at least two"):
         WaypointPath(np.array([[0.0, 0, 0]]))
-    with pytest.raises(ConfigError, match="waypoints 1 and 2 are the same"):
+    with pytest.raises(GuidanceError, match="waypoints 1 and 2 are the same"):
         WaypointPath(np.array([[0.0, 0, 0], [1, 0, 0], [1, 0, 0]]))
-    path = WaypointPath(np.array([[0.0, 0, 0], [1, 0, 0]]))
-    with pytest.raises(ConfigError, match="lookahead"):
-        LineOfSightGuidance(path, lookahead=0.0, surge_speed=0.5)
+    with pytest.raises(GuidanceError, match="lookahead"):
+        GuidanceParams(lookahead=0.0, surge_speed=0.5)
 
 
 def _fly(guidance: LineOfSightGuidance, p, R, dt=0.05, steps=4000):
@@ -83,8 +87,8 @@ def _fly(guidance: LineOfSightGuidance, p, R, dt=0.05, steps=4000):
 
 def test_wlos_converges_and_follows_a_reversal():
     wps = np.array([[0.0, 0, 0], [30, 0, 0], [30, 6, -3], [0, 6, -3]])  # includes a 180 deg turn
-    g = LineOfSightGuidance(WaypointPath(wps), lookahead=3.0, surge_speed=1.0,
-                            switch_distance=2.0)
+    g = LineOfSightGuidance(WaypointPath(wps), GuidanceParams(lookahead=3.0, surge_speed=1.0,
+                                                              switch_distance=2.0))
     R0 = pin.utils.rotate("x", np.pi)
     out, segments, deviation = _fly(g, np.array([0.0, -4.0, 1.0]), R0)
     assert out.finished
@@ -107,7 +111,7 @@ def test_configuration_references(rng):
     assert np.degrees(np.arctan2(front_b[1], front_b[0])) == pytest.approx(22.5)
     assert rear_b[1] > 0 and front_b[1] > 0  # both ends bend towards the path
     assert np.linalg.norm(rear_b) == pytest.approx(1.7)
-    with pytest.raises(ConfigError, match="curve_factor"):
+    with pytest.raises(GuidanceError, match="curve_factor"):
         end_references(p_b, R_b, v, 1.5, 1.5, 1.7)
 
 
@@ -147,5 +151,86 @@ def test_docking_spiral_whole_turns_keep_the_start(turns):
 
     w = docking_spiral((20.0, -20.0), extra_turns=turns)
     np.testing.assert_allclose(w[0, :2], [20.0, -20.0], atol=1e-12)
-    with pytest.raises(ConfigError, match="whole number"):
+    with pytest.raises(GuidanceError, match="whole number"):
         docking_spiral((20.0, -20.0), extra_turns=0.5)
+
+
+def _tracked_segments(waypoints: np.ndarray, switch: np.ndarray, step: float = 0.005):
+    """The switching rule re-implemented for a base moving exactly along the polyline,
+    with switch distance ``switch[k]`` on segment k: the segments that are selected while
+    the base is on them (plain numpy, no guidance object)."""
+    lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    k, tracked = 0, set()
+    for j, (a, length) in enumerate(zip(waypoints[:-1], lengths, strict=True)):
+        n = (waypoints[j + 1] - a) / length
+        for c in np.arange(0.0, length, step):
+            p = a + c * n
+            while k < len(lengths) - 1:
+                a_k = waypoints[k]
+                n_k = (waypoints[k + 1] - a_k) / lengths[k]
+                if (p - a_k) @ n_k < lengths[k] - switch[k]:
+                    break
+                k += 1
+            if k == j:
+                tracked.add(j)
+    return tracked
+
+
+def _random_path(rng) -> WaypointPath:
+    steps = rng.normal(size=(4, 3)) * rng.uniform(0.3, 2.5, size=(4, 1))
+    return WaypointPath(np.cumsum(np.vstack([np.zeros(3), steps]), axis=0))
+
+
+def test_switch_distance_bound_is_where_the_rule_starts_skipping(rng):
+    """switch_distance_bounds against an independent replay of the rule on random paths
+    (turns sharper than 90 deg included): a switch distance below every bound tracks every
+    segment, one at or above a bound skips a segment; the guidance's clamped switch
+    distances track every segment whatever was asked."""
+    below = above = 0
+    for _ in range(60):
+        path = _random_path(rng)
+        bound = switch_distance_bounds(path).min()
+        s = float(rng.uniform(0.0, 3.0))
+        if abs(bound - s) < 0.05:  # too close to call at the replay's step
+            continue
+        skipped = set(range(path.n_segments)) - _tracked_segments(
+            path.waypoints, np.full(path.n_segments, s))
+        assert bool(skipped) == (s >= bound), (path.segment_lengths, s)
+        below, above = below + (s < bound), above + (s >= bound)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            guidance = LineOfSightGuidance(path, GuidanceParams(switch_distance=s))
+        assert bool(caught) == bool(guidance.clamped) and (s < bound or guidance.clamped)
+        used = guidance.switch_distances
+        assert np.all(used[list(guidance.clamped)] < s)  # clamped where listed, ...
+        assert np.all(np.delete(used, list(guidance.clamped)) == s)  # ... nowhere else
+        assert _tracked_segments(path.waypoints, used) == set(range(path.n_segments))
+    assert below > 5 and above > 5  # both sides were exercised
+
+
+def test_clamped_switch_distance_names_the_waypoints():
+    path = WaypointPath(np.array([[0.0, 0, 0], [10, 0, 0], [10, 0.8, 0], [20, 0.8, 0]]))
+    with pytest.warns(GuidanceWarning, match=r"waypoint 1 \[10.0, 0.0, 0.0\] to 2 "
+                                             r"\[10.0, 0.8, 0.0\]: 0.720 m"):
+        g = LineOfSightGuidance(path, GuidanceParams(switch_distance=1.0))
+    assert g.clamped == (1,) and g.switch_distances[0] == g.switch_distances[2] == 1.0
+    reversal = WaypointPath(np.array([[0.0, 0, 0], [10, 0, 0], [4, 1, 0], [4, 9, 0]]))
+    bounds = switch_distance_bounds(reversal)  # 171 deg turn: 6.08 m / (1 + 0.986)
+    assert bounds[1] == pytest.approx(np.sqrt(37) / (1 + 6 / np.sqrt(37)))
+    # the last segment never switches: its length does not matter
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        LineOfSightGuidance(WaypointPath(np.array([[0.0, 0, 0], [10, 0, 0], [10, 0.5, 0]])),
+                            GuidanceParams(switch_distance=1.0))
+
+
+def test_clamped_guidance_flies_every_segment():
+    """The kinematic vehicle on a path with segments shorter than the switch distance:
+    every segment is still followed in turn."""
+    wps = np.array([[0.0, 0, 0], [12, 0, 0], [12, 1.5, 0], [13.5, 1.5, -0.5], [30, 1.5, -0.5]])
+    with pytest.warns(GuidanceWarning):
+        g = LineOfSightGuidance(WaypointPath(wps), GuidanceParams(
+            lookahead=1.5, surge_speed=0.5, switch_distance=2.0))
+    out, segments, _ = _fly(g, np.array([0.0, 0.0, 0.0]), pin.utils.rotate("x", np.pi),
+                            steps=20000)
+    assert out.finished and set(segments) == set(range(4))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -27,10 +25,10 @@ def reference_wrench(p: HydroParams, sim: Simulator, current, acc):
         w = d.cvel[sl][k, :3]
         v = d.cvel[sl][k, 3:] + np.cross(w, d.xipos[sl][k] - d.subtree_com[1]) - current
         vb, wb = R.T @ v, R.T @ w
-        r, L, m = mod.radius, mod.length, mod.mass
+        r, L, V = mod.radius, mod.length, mod.volume
         f, mom = np.zeros(3), np.zeros(3)
         f[0] = -0.5 * p.rho * p.skin_friction * 2 * np.pi * r * L * abs(vb[0]) * vb[0]
-        is_front, is_tail = mod.index == 8, mod.index == 0
+        is_front, is_tail = mod.index == len(mods) - 1, mod.index == 0
         if (is_front and vb[0] > 0) or (is_tail and vb[0] < 0):
             f[0] -= 0.5 * p.rho * p.nose_drag * np.pi * r**2 * abs(vb[0]) * vb[0]
         xs = (np.arange(200) + 0.5) / 200 * L - L / 2
@@ -43,8 +41,8 @@ def reference_wrench(p: HydroParams, sim: Simulator, current, acc):
         skin = 0.5 * p.rho * p.skin_friction * 2 * np.pi * r * L * r**3
         mom[0] = -(p.roll_damping * L + skin * abs(wb[0])) * wb[0]
         m_cross = p.rho * np.pi * r**2 * L
-        f[0] += (m_cross - 0.1 * m) * (acc[k] @ R[:, 0])
-        buoyancy = np.array([0.0, 0.0, m * p.gravity])
+        f[0] += (m_cross - p.axial_added_mass * p.rho * V) * (acc[k] @ R[:, 0])
+        buoyancy = np.array([0.0, 0.0, p.rho * V * p.gravity])
         F = R @ f + buoyancy + np.array([0.0, 0.0, m_cross * p.gravity])
         Tq = R @ mom + np.cross(R @ [0.0, 0.0, -p.cb_offset], buoyancy)
         forces.append(F)
@@ -52,8 +50,9 @@ def reference_wrench(p: HydroParams, sim: Simulator, current, acc):
     return np.array(forces), np.array(torques)
 
 
-def test_vectorised_wrench_matches_loop_reference(robot, rng):
-    params = HydroParams()
+@pytest.mark.filterwarnings("ignore:eely.xml. not neutrally buoyant")  # at rho = 1000
+@pytest.mark.parametrize("params", [HydroParams(), HydroParams(axial_added_mass=0.3, rho=1000.0)])
+def test_vectorised_wrench_matches_loop_reference(robot, rng, params):
     sim = Simulator(robot, params)
     q = robot.random_configuration(rng)
     sim.reset(q, rng.normal(size=robot.nv) * 0.5)
@@ -105,10 +104,12 @@ def test_buoyancy_is_neutral_and_restoring(robot):
     assert (R.T @ torque)[0] < 0.0
 
 
-def test_simulator_inertia_equals_controller_m11(robot, rng):
-    """MuJoCo's augmented bodies plus the surge correction = CRBA + added mass (M11)."""
-    sim = Simulator(robot)
-    inertia = BaseInertia(robot)
+@pytest.mark.parametrize("params", [HydroParams(), HydroParams(axial_added_mass=0.25)])
+def test_simulator_inertia_equals_controller_m11(robot, rng, params):
+    """MuJoCo's augmented bodies plus the surge correction = CRBA + added mass (M11), for
+    any axial added mass: one parameter object configures both."""
+    sim = Simulator(robot, params)
+    inertia = BaseInertia(robot, params)
     for _ in range(3):
         q = robot.random_configuration(rng)
         sim.reset(q)
@@ -129,9 +130,12 @@ def _axial_correction(inertia: BaseInertia, q):
     return full - rigid
 
 
-def test_surge_acceleration_sees_the_added_mass(robot):
-    """With drag off, 80 N of surge thrust accelerates m + 0.1 m, not m + m_cross."""
-    params = HydroParams(skin_friction=0.0, nose_drag=0.0, cross_flow=0.0)
+@pytest.mark.parametrize("axial", [0.1, 0.3])
+def test_surge_acceleration_sees_the_added_mass(robot, axial):
+    """With drag off, 80 N of surge thrust accelerates m + k m (k = axial_added_mass of
+    the displaced water; the Eely is neutral), not m + m_cross."""
+    params = HydroParams(skin_friction=0.0, nose_drag=0.0, cross_flow=0.0,
+                         axial_added_mass=axial)
     sim = Simulator(robot, params)
     sim.reset(robot.neutral())
     thrust = np.array([0, 0, 40.0, 40.0, 0, 0, 0])
@@ -139,13 +143,13 @@ def test_surge_acceleration_sees_the_added_mass(robot):
     v0 = sim.zeta[0]
     sim.step(0.5, thrust)
     accel = (sim.zeta[0] - v0) / 0.5
-    expected = 80.0 / (1.1 * robot.total_mass)
+    expected = 80.0 / ((1.0 + axial) * robot.total_mass)
     assert accel == pytest.approx(expected, rel=0.01)
 
 
 def _scenario(name, **changes):
     s = load_scenario(TASKS_DIR / f"{name}.toml")
-    return dataclasses.replace(s, **changes)
+    return s.replace(**changes)
 
 
 def test_drift_holds_depth_and_restores_roll():
@@ -160,8 +164,7 @@ def test_drift_holds_depth_and_restores_roll():
 def test_roll_is_restored_by_the_buoyancy_couple_only():
     """With the CB at the CG (no couple) the released 30 deg roll stays."""
     s = _scenario("drift", duration_s=10.0)
-    s = dataclasses.replace(s, hydrodynamics=dataclasses.replace(s.hydrodynamics,
-                                                                 cb_offset=0.0))
+    s = s.replace(hydrodynamics=s.hydrodynamics.replace(cb_offset=0.0))
     result = run_scenario(s)
     assert abs(attitude_from_upright(result.log.q[-1])[0]) == pytest.approx(30.0, abs=0.5)
 
@@ -176,7 +179,7 @@ def analytic_surge_speed(s) -> float:
 @pytest.mark.parametrize("hydro_hz", [500.0, 100.0])
 def test_surge_terminal_speed_is_analytic(hydro_hz):
     s = _scenario("surge", duration_s=25.0)
-    s = dataclasses.replace(s, simulation=dataclasses.replace(s.simulation, hydro_hz=hydro_hz))
+    s = s.replace(simulation=s.simulation.replace(hydro_hz=hydro_hz))
     result = run_scenario(s)
     speed = result.metrics["final_surge_speed_mps"]
     assert speed == pytest.approx(analytic_surge_speed(s), rel=0.05)
@@ -191,3 +194,45 @@ def test_time_varying_current_drags_the_robot(robot):
     sim.step(3.0, np.zeros(7))
     assert sim.data.qvel[1] > 0.05  # pushed along +y by the current
     assert constant_current([1, 2, 3])(5.0).tolist() == [1, 2, 3]
+
+
+def test_a_robot_that_is_not_neutral_sinks_as_archimedes_says(tmp_path, robot):
+    """Volumes 3 % short of neutral (the MJCF's volume numerics): a warning, and with drag
+    off the vertical momentum of the whole robot (bodies with their added mass) grows at
+    the net force (rho V - m) g: momentum balance, whatever the internal joint forces."""
+    from usm_qp import Robot
+    from usm_qp.paths import DEFAULT_ROBOT
+    from usm_qp.simulation.simulator import BuoyancyWarning
+
+    text = DEFAULT_ROBOT.read_text()
+    for m in robot.modules:
+        text = text.replace(f'name="volume_{m.body}" data="{m.volume!r}"',
+                            f'name="volume_{m.body}" data="{0.97 * m.volume!r}"')
+    path = tmp_path / "heavy.xml"
+    path.write_text(text)
+    heavy = Robot.from_mjcf(path)
+    assert heavy.total_volume == pytest.approx(0.97 * robot.total_volume, rel=1e-12)
+    params = HydroParams(skin_friction=0.0, nose_drag=0.0, cross_flow=0.0, roll_damping=0.0)
+    with pytest.warns(BuoyancyWarning, match="heavy.xml: not neutrally buoyant: it displaces "
+                                             "80.911 kg of water and weighs 83.414 kg"):
+        sim = Simulator(heavy, params)
+    sim.reset(heavy.neutral())
+    sim.step(1.0, np.zeros(7))
+    mujoco.mj_forward(sim.model, sim.data)
+    mujoco.mj_subtreeVel(sim.model, sim.data)
+    root = sim.body_ids.start
+    momentum = sim.model.body_subtreemass[root] * sim.data.subtree_linvel[root, 2]
+    net = (params.rho * heavy.total_volume - heavy.total_mass) * params.gravity  # < 0
+    assert momentum == pytest.approx(net * 1.0, rel=1e-6)
+
+
+def test_hydro_params_are_checked_and_shared_with_the_controller():
+    from usm_qp.control.added_mass import AddedMassParams
+    from usm_qp.errors import SimulationError
+
+    assert isinstance(HydroParams(), AddedMassParams)
+    for bad, match in (({"cross_flow": -1.0}, "cross_flow: input should be greater"),
+                       ({"rho": 0.0}, "rho"), ({"axial_added_mass": 2.0}, "axial_added_mass"),
+                       ({"nose_drag": float("nan")}, "nose_drag"), ({"drag": 1.0}, "unknown")):
+        with pytest.raises(SimulationError, match=match):
+            HydroParams(**bad)

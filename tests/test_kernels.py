@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from usm_qp.resolutions import kernels
+from usm_qp.resolutions import linalg as kernels
 
 SHAPES = [(m, n) for m in (1, 2, 3, 5, 8) for n in (1, 3, 8, 11, 14)]
 
@@ -21,7 +21,7 @@ def test_decompose_matches_lapack(m, n, deficient):
     rng = np.random.default_rng(100 * m + n + deficient)
     for _ in range(20):
         A = _matrix(rng, m, n, deficient)
-        U, s, Vt = kernels.decompose(A, True)
+        U, s, Vt = kernels.decompose(A)
         s_ref = np.linalg.svd(A, compute_uv=False)
         scale = max(1.0, s_ref[0])
         k = min(m, n)
@@ -36,7 +36,7 @@ def test_decompose_matches_lapack(m, n, deficient):
 
 
 def test_zero_matrix_and_row_space():
-    U, s, Vt = kernels.decompose(np.zeros((3, 7)), True)
+    U, s, Vt = kernels.decompose(np.zeros((3, 7)))
     assert kernels.rank_of(s) == 0 and np.allclose(Vt @ Vt.T, np.eye(7))
     rng = np.random.default_rng(7)
     A = _matrix(rng, 3, 14, deficient=True)

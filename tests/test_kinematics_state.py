@@ -103,3 +103,55 @@ def test_joint_jacobians_stay_live_in_the_state_and_its_copies(robot, rng):
         np.testing.assert_array_equal(state.joint_jacobians, robot.state(q).data.J)
     with pytest.raises(ValueError):
         state.joint_jacobians[0, 0] = 1.0
+
+
+def _twist_matrix(v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """The 4x4 matrix of the body twist [v; w] (se(3))."""
+    X = np.zeros((4, 4))
+    X[:3, :3] = [[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]]
+    X[:3, 3] = v
+    return X
+
+
+def test_integrate_moves_the_base_along_its_body_twist(robot, rng):
+    """robot.integrate(q, zeta, dt): base placement M exp(dt [v; w]^) (thesis eq. 2.4: zeta
+    is the body-frame twist), joints q + dt qdot; checked with scipy's matrix exponential."""
+    from scipy.linalg import expm
+
+    for _ in range(10):
+        q = robot.random_configuration(rng, margin=0.3)
+        zeta = rng.normal(size=robot.nv)
+        dt = float(rng.uniform(0.01, 0.5))
+        q1 = robot.integrate(q, zeta, dt)
+        base = robot.state(q).data.oMi[1].homogeneous
+        expected = base @ expm(dt * _twist_matrix(zeta[:3], zeta[3:6]))
+        np.testing.assert_allclose(robot.state(q1).data.oMi[1].homogeneous, expected,
+                                   atol=1e-12)
+        np.testing.assert_allclose(q1[7:], q[7:] + dt * zeta[6:], atol=1e-15)
+        assert np.linalg.norm(q1[3:7]) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_integrate_matches_the_velocity_of_every_frame(robot, rng):
+    """For a small dt, the frames move by J(q) zeta dt (first order)."""
+    q = robot.random_configuration(rng, margin=0.3)
+    zeta = rng.normal(size=robot.nv)
+    dt = 1e-6
+    p0, p1 = robot.state(q), robot.state(robot.integrate(q, zeta, dt))
+    for name in robot.frame_names:
+        moved = (p1.position(name) - p0.position(name)) / dt
+        np.testing.assert_allclose(moved, p0.jacobian(name, "world")[:3] @ zeta, atol=1e-5)
+
+
+@pytest.mark.parametrize("q_bad, zeta_bad, dt, match", [
+    (True, False, 0.1, "configuration has shape"),
+    (False, True, 0.1, "velocity zeta has shape"),
+    (False, False, float("nan"), "dt must be a finite number"),
+    (False, False, "0.1", "dt must be a finite number"),
+])
+def test_integrate_refuses_bad_input(robot, q_bad, zeta_bad, dt, match):
+    from usm_qp.errors import StateError
+
+    q = robot.neutral()[:-1] if q_bad else robot.neutral()
+    zeta = np.zeros(robot.nv + 1) if zeta_bad else np.zeros(robot.nv)
+    with pytest.raises(StateError, match=match):
+        robot.integrate(q, zeta, dt)

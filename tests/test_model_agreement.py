@@ -1,4 +1,5 @@
-"""Pinocchio and MuJoCo read the same MJCF and must agree to machine precision."""
+"""Pinocchio and MuJoCo read the same MJCF and must agree to machine precision (the Eely
+and the second shipped robot, usm7)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from usm_qp import Robot
 from usm_qp.kinematics.mujoco_convert import (
     check_joint_order,
     jacobian_to_zeta,
@@ -16,6 +18,15 @@ from usm_qp.kinematics.mujoco_convert import (
 
 N_CONFIGS = 20
 TOL = 1e-9
+
+
+@pytest.fixture(scope="module", params=["eely.xml", "usm7.xml"])
+def pair(request):
+    """(robot, MuJoCo model) of a shipped robot."""
+    from usm_qp.paths import ROBOTS_DIR
+
+    path = ROBOTS_DIR / request.param
+    return Robot.from_mjcf(path), mujoco.MjModel.from_xml_path(str(path))
 
 
 def _mj_at(mj_model, q):
@@ -34,7 +45,8 @@ def test_joint_order_matches(robot, mj_model):
     assert robot.nq == mj_model.nq and robot.nv == mj_model.nv == 14
 
 
-def test_site_placements_agree(robot, mj_model, rng):
+def test_site_placements_agree(pair, rng):
+    robot, mj_model = pair
     for q in _configs(robot, rng):
         data = _mj_at(mj_model, q)
         state = robot.state(q)
@@ -46,7 +58,8 @@ def test_site_placements_agree(robot, mj_model, rng):
             np.testing.assert_allclose(T[:3, :3], R_mj, atol=TOL, err_msg=name)
 
 
-def test_site_jacobians_agree(robot, mj_model, rng):
+def test_site_jacobians_agree(pair, rng):
+    robot, mj_model = pair
     jacp = np.zeros((3, mj_model.nv))
     jacr = np.zeros((3, mj_model.nv))
     for q in _configs(robot, rng):
@@ -82,23 +95,34 @@ def test_site_velocities_agree_through_conversion(robot, mj_model, rng):
             np.testing.assert_allclose(V[3:], vel[:3], atol=TOL)
 
 
-def test_thruster_matrix_equals_mujoco_actuator_wrench(robot, mj_model, rng):
+def test_thruster_matrix_equals_mujoco_actuator_wrench(pair, rng):
     """Column j of T(q) is the base wrench MuJoCo applies for a unit command on thruster j."""
+    robot, mj_model = pair
     for q in _configs(robot, rng):
         T = robot.thruster_matrix(q)
-        assert T.shape == (6, robot.n_thrusters) == (6, 7)
+        assert T.shape == (6, robot.n_thrusters) == (6, {14: 7, 12: 6}[robot.nv])
         J = {name: robot.jacobian(q, name, "local") for name in robot.thruster_names}
         for j, name in enumerate(robot.thruster_names):
             data = mujoco.MjData(mj_model)
             data.qpos[:] = qpos_from_q(q)
             for i, joint in enumerate(robot.joint_names):  # servos at their setpoint: no force
-                data.ctrl[mj_model.actuator(f"servo_{joint.split('_')[1]}").id] = q[7 + i]
-            data.ctrl[mj_model.actuator(name).id] = 1.0
+                data.ctrl[robot.layout.servo_ids[joint]] = q[7 + i]
+            data.ctrl[robot.layout.thrusters.actuator_ids[j]] = 1.0
             mujoco.mj_forward(mj_model, data)
             tau = tau_from_qfrc(q, data.qfrc_actuator)
             np.testing.assert_allclose(T[:, j], tau[:6], atol=TOL, err_msg=name)
             # the joint rows follow eq. 3.9 too: tau = J_g,tj^T [1, 0_5]
             np.testing.assert_allclose(J[name][0], tau, atol=TOL, err_msg=name)
+
+
+def test_thrust_limits_are_the_actuators_ctrlranges(pair):
+    robot, mj_model = pair
+    lower, upper = robot.thrust_limits
+    ranges = mj_model.actuator_ctrlrange[robot.layout.thrusters.actuator_ids]
+    np.testing.assert_array_equal(lower, ranges[:, 0])
+    np.testing.assert_array_equal(upper, ranges[:, 1])
+    assert [mj_model.actuator(i).name for i in robot.layout.thrusters.actuator_ids] == \
+        [f"thruster_{j}" for j in range(1, robot.n_thrusters + 1)]
 
 
 def test_mass_length_and_thruster_rank(robot, rng):
@@ -119,10 +143,11 @@ def test_straight_thruster_matrix_lacks_roll(robot):
     np.testing.assert_allclose(T[3], 0.0, atol=1e-12)
 
 
-def test_collision_geometry_agrees(robot, mj_model, rng):
+def test_collision_geometry_agrees(pair, rng):
     """Pinocchio's geometry model (from the same MJCF) places every module as MuJoCo does."""
     import pinocchio as pin
 
+    robot, mj_model = pair
     geom_data = robot.geometry.createData()
     for q in _configs(robot, rng)[:5]:
         data = _mj_at(mj_model, q)

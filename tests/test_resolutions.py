@@ -14,7 +14,7 @@ import qpsolvers
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from usm_qp import TaskError
+from usm_qp.errors import ResolutionError, TaskError
 from usm_qp.resolutions import HQP, SRMTP, WeightedQP
 from usm_qp.stack import Stack
 from usm_qp.tasks import LinearInequality, LinearTask
@@ -53,7 +53,7 @@ def random_equality_stack(rng, n_levels=4):
 def eq35(stack, damping=0.0):
     """Thesis eq. 3.5 literally: sum_k N_1..k-1 J_k^+ v_k."""
     zeta, J_aug = np.zeros(N), np.zeros((0, N))
-    for lv in stack.evaluate():
+    for lv in stack.evaluate(None):
         Nk = np.eye(N) - pinv(J_aug) @ J_aug
         J, v = lv.J, lv.lower
         Jp = J.T @ np.linalg.inv(J @ J.T + damping**2 * np.eye(len(v))) if damping else pinv(J)
@@ -65,7 +65,7 @@ def eq35(stack, damping=0.0):
 def siciliano_slotine(stack):
     """zeta_k = zeta_k-1 + (J_k N_k-1)^+ (v_k - J_k zeta_k-1), N the augmented projector."""
     zeta, J_aug = np.zeros(N), np.zeros((0, N))
-    for lv in stack.evaluate():
+    for lv in stack.evaluate(None):
         Nk = np.eye(N) - pinv(J_aug) @ J_aug
         zeta = zeta + pinv(lv.J @ Nk) @ (lv.lower - lv.J @ zeta)
         J_aug = np.vstack([J_aug, lv.J])
@@ -78,7 +78,7 @@ def full_space_cascade(stack, solver="quadprog"):
     Returns each level's optimal residual (a plain-numpy/qpsolvers reference).
     """
     A_eq, b_eq, G_in, h_in, residuals = [], [], [], [], []
-    for lv in stack.evaluate():
+    for lv in stack.evaluate(None):
         E = lv.equality
         JE, vE, JI = lv.J[E], lv.lower[E], lv.J[~E]
         p = JI.shape[0]
@@ -139,13 +139,13 @@ def lex_leq(a, b, tol=1e-6):
 def test_equality_stacks_match_references(seed):
     rng = np.random.default_rng(seed)
     stack = random_equality_stack(rng)
-    hqp = HQP(solver="daqp", damping=0.0).solve(stack)
-    srmtp = SRMTP(damping=0.0).solve(stack)
+    hqp = HQP(solver="daqp", damping=0.0).solve(stack, None)
+    srmtp = SRMTP(damping=0.0).solve(stack, None)
     np.testing.assert_allclose(hqp.zeta, siciliano_slotine(stack), atol=1e-8)
     np.testing.assert_allclose(srmtp.zeta, eq35(stack), atol=1e-8)
-    np.testing.assert_allclose(SRMTP(damping=0.1).solve(stack).zeta, eq35(stack, 0.1),
+    np.testing.assert_allclose(SRMTP(damping=0.1).solve(stack, None).zeta, eq35(stack, 0.1),
                                atol=1e-8)
-    J1 = stack.evaluate()[0].J  # the top level is met identically by both
+    J1 = stack.evaluate(None)[0].J  # the top level is met identically by both
     np.testing.assert_allclose(J1 @ hqp.zeta, J1 @ srmtp.zeta, atol=1e-9)
     assert hqp.levels[0].residual == pytest.approx(srmtp.levels[0].residual, abs=1e-9)
     assert lex_leq(hqp.residuals, srmtp.residuals)
@@ -158,11 +158,11 @@ def test_equality_stacks_match_references(seed):
 def test_random_equality_stacks_property(seed, n_levels, damping):
     """Hypothesis: any equality stack; HQP = Siciliano-Slotine, SRMTP = eq. 3.5."""
     stack = random_equality_stack(np.random.default_rng(seed), n_levels)
-    np.testing.assert_allclose(SRMTP(damping=damping).solve(stack).zeta,
+    np.testing.assert_allclose(SRMTP(damping=damping).solve(stack, None).zeta,
                                eq35(stack, damping), atol=1e-8)
-    hqp = HQP(solver="daqp").solve(stack)
+    hqp = HQP(solver="daqp").solve(stack, None)
     np.testing.assert_allclose(hqp.zeta, siciliano_slotine(stack), atol=1e-8)
-    assert lex_leq(hqp.residuals, SRMTP(damping=0.0).solve(stack).residuals)
+    assert lex_leq(hqp.residuals, SRMTP(damping=0.0).solve(stack, None).residuals)
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -174,9 +174,9 @@ def test_no_level_worsens_a_higher_one(seed, resolution):
     rng = np.random.default_rng(100 + seed)
     mixed = seed % 2 == 0 and isinstance(resolution, HQP)
     stack = random_mixed_stack(rng) if mixed else random_equality_stack(rng, 5)
-    full = resolution.solve(stack)
+    full = resolution.solve(stack, None)
     for k in range(1, len(stack)):
-        head = resolution.solve(Stack(stack.levels[:k]))
+        head = resolution.solve(Stack(stack.levels[:k]), None)
         for j in range(k):
             assert full.levels[j].residual <= head.levels[j].residual + 1e-7
 
@@ -186,10 +186,10 @@ def test_mixed_stacks_lexicographic_optimum(seed):
     rng = np.random.default_rng(200 + seed)
     stack = random_mixed_stack(rng)
     ref = full_space_cascade(stack)
-    srmtp = SRMTP(damping=0.0).solve(stack)
+    srmtp = SRMTP(damping=0.0).solve(stack, None)
     zetas = {}
     for solver in SOLVERS:
-        sol = HQP(solver=solver, damping=0.0).solve(stack)
+        sol = HQP(solver=solver, damping=0.0).solve(stack, None)
         np.testing.assert_allclose(sol.residuals, ref, atol=2e-6, err_msg=solver)
         # feasible inequalities hold at every level; equalities too (zeta_f meets them)
         assert np.all(sol.residuals[:-1] < 2e-6), solver
@@ -208,7 +208,7 @@ def test_infeasible_level_is_slacked_not_fatal(solver):
     J = rng.normal(size=(3, N))
     stack = Stack([LinearTask(J, np.ones(3), name="top"), impossible,
                    LinearTask(np.eye(N), np.zeros(N), name="posture")])
-    sol = HQP(solver=solver).solve(stack)
+    sol = HQP(solver=solver).solve(stack, None)
     top, mid, low = sol.levels
     assert not top.slacked and top.residual < 1e-7
     assert mid.slacked and mid.status == "slacked"
@@ -222,20 +222,21 @@ def test_srmtp_activates_violated_rows():
     e = np.eye(N)
     stack = Stack([LinearInequality(e[:1], [0.2], name="limit"),
                    LinearTask(e[:2], [1.0, 1.0], name="goal")])
-    sol = SRMTP(damping=0.0).solve(stack)
+    sol = SRMTP(damping=0.0).solve(stack, None)
     np.testing.assert_allclose(sol.zeta[:2], [0.2, 1.0], atol=1e-12)
     assert sol.levels[0].active == (0,) and sol.levels[0].residual < 1e-12
     assert sol.info["passes"] == 2
     free = SRMTP(damping=0.0).solve(Stack([LinearInequality(e[:1], [5.0], name="limit"),
-                                           LinearTask(e[:2], [1.0, 1.0], name="goal")]))
+                                           LinearTask(e[:2], [1.0, 1.0], name="goal")]),
+                                    None)
     assert free.levels[0].active == () and free.info["passes"] == 1
 
 
 def test_weighted_qp_baseline_trades_levels():
     rng = np.random.default_rng(3)
     stack = random_equality_stack(rng)
-    sol = WeightedQP(solver="daqp", weights=[1e6, 1e3, 1, 1e-3]).solve(stack)
-    hqp = HQP(solver="daqp").solve(stack)
+    sol = WeightedQP(solver="daqp", weights=[1e6, 1e3, 1, 1e-3]).solve(stack, None)
+    hqp = HQP(solver="daqp").solve(stack, None)
     assert lex_leq(hqp.residuals, sol.residuals)
     assert sol.levels[0].residual == pytest.approx(hqp.levels[0].residual, abs=1e-2)
 
@@ -244,7 +245,7 @@ def test_zero_row_levels_are_legal():
     empty = LinearTask(np.zeros((0, N)), np.zeros(0), name="inactive")
     stack = Stack([empty, LinearTask(np.eye(N)[:2], [1.0, 2.0], name="goal")])
     for res in (SRMTP(damping=0.0), HQP("daqp")):
-        sol = res.solve(stack)
+        sol = res.solve(stack, None)
         np.testing.assert_allclose(sol.zeta[:2], [1.0, 2.0])
         assert sol.levels[0].dim == 0 and sol.levels[0].rank == 0
 
@@ -264,9 +265,24 @@ def test_state_stack_on_the_eely(robot, rng):
 
 @pytest.mark.parametrize("bad", [-1.0, np.nan, np.inf])
 def test_bad_damping(bad):
-    with pytest.raises(TaskError, match="damping"):
+    with pytest.raises(ResolutionError, match="damping"):
         SRMTP(damping=bad)
-    with pytest.raises(TaskError, match="damping"):
+    with pytest.raises(ResolutionError, match="damping"):
         HQP(damping=bad)
     with pytest.raises(TaskError, match="solve\\(\\) needs a Stack"):
-        SRMTP().solve([LinearTask(np.eye(2), [0, 0])])
+        SRMTP().solve([LinearTask(np.eye(2), [0, 0])], None)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_resolutions_copy_and_pickle_after_solving(solver):
+    """A resolution that has solved (workspaces, warm starts) copies and pickles, and the
+    copy gives the same answer."""
+    import copy
+    import pickle
+
+    stack = random_mixed_stack(np.random.default_rng(9))
+    for res in (HQP(solver=solver), SRMTP(damping=0.0), WeightedQP(solver=solver)):
+        first = res.solve(stack, None).zeta
+        for clone in (copy.deepcopy(res), pickle.loads(pickle.dumps(res))):
+            np.testing.assert_allclose(clone.solve(stack, None).zeta, first, atol=1e-7,
+                                       err_msg=f"{res.name} {solver}")

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -39,7 +37,7 @@ def test_pose_loop_points_at_the_target():
 def test_station_keeping_holds_position_in_current():
     s = load_scenario(TASKS_DIR / "station_keeping.toml")
     assert np.linalg.norm(s.current.velocity) == pytest.approx(0.2)
-    result = run_scenario(dataclasses.replace(s, duration_s=30.0))
+    result = run_scenario(s.replace(duration_s=30.0))
     assert result.metrics["position_error_max_m"] < 0.05
     assert result.metrics["saturation_fraction"] == 0.0
     assert np.abs(result.log.thrust).max() <= 40.0
@@ -87,3 +85,68 @@ def test_divergence_stops_and_says_when(robot, tmp_path, monkeypatch):
     sim.reset(robot.neutral())
     with pytest.raises(DivergenceError, match=r"diverged at t = \d+\.\d+ s"):
         run(sim, OpenLoopThrust(np.zeros(7)), 1.0, 0.01)
+
+
+def test_thrust_is_clipped_to_each_thrusters_own_limits():
+    """usm7's MJCF: surge thrusters -25 / +50 N, the others +-30 N; the simulator clips
+    each command to its own thruster's range, and MuJoCo gets exactly that."""
+    from usm_qp import Robot
+    from usm_qp.paths import ROBOTS_DIR
+
+    robot = Robot.from_mjcf(ROBOTS_DIR / "usm7.xml")
+    sim = Simulator(robot)
+    lower, upper = robot.thrust_limits
+    np.testing.assert_array_equal(sim.thrust_lower, lower)
+    sim.reset(robot.neutral())
+    for cmd, expected in ((np.full(6, 100.0), upper), (np.full(6, -100.0), lower),
+                          (np.array([10.0, -10, 45, -20, 0, 29]), [10.0, -10, 45, -20, 0, 29])):
+        sim.step(0.01, cmd)
+        np.testing.assert_array_equal(sim.thrust, expected)
+        np.testing.assert_array_equal(sim.data.ctrl[robot.layout.thrusters.actuator_ids],
+                                      expected)
+    assert list(upper) == [30.0, 30.0, 50.0, 50.0, 30.0, 30.0]
+    assert list(lower) == [-30.0, -30.0, -25.0, -25.0, -30.0, -30.0]
+
+
+def test_run_log_holds_the_limits_and_flags_saturation_per_thruster():
+    """Open-loop thrust on usm7 at its asymmetric limits: the log records each thruster's
+    range, and a tick is saturated exactly when some thrust sits at its own limit."""
+    from usm_qp import Robot
+    from usm_qp.paths import ROBOTS_DIR
+
+    robot = Robot.from_mjcf(ROBOTS_DIR / "usm7.xml")
+    sim = Simulator(robot)
+    sim.reset(robot.neutral())
+
+    class Steps:
+        def __call__(self, q, zeta, t, dt):
+            u = np.array([0.0, 0.0, 40.0, 40.0, 0.0, 0.0])  # inside (-25, 50): not saturated
+            if t >= 0.5:
+                u[2] = -25.0  # at the lower limit: saturated (40 N would not be, 50 would)
+            return ControlOutput(u)
+
+    log = run(sim, Steps(), 1.0, 0.01)
+    np.testing.assert_array_equal(log.thrust_lower, robot.thrust_limits[0])
+    np.testing.assert_array_equal(log.thrust_upper, robot.thrust_limits[1])
+    np.testing.assert_array_equal(log.saturated, log.t >= 0.5 - 1e-9)
+
+
+def test_thrust_plot_draws_each_thrusters_own_limits():
+    """The thrust figure has a dotted pair at every distinct (lower, upper) range of the
+    log, labelled with its thrusters (usm7: +-30 N for 1, 2, 5, 6; -25 / 50 N for 3, 4)."""
+    from usm_qp import Robot
+    from usm_qp.paths import ROBOTS_DIR
+    from usm_qp.scenarios.plots import _thrust_figure
+
+    robot = Robot.from_mjcf(ROBOTS_DIR / "usm7.xml")
+    sim = Simulator(robot)
+    sim.reset(robot.neutral())
+    log = run(sim, OpenLoopThrust(np.zeros(6)), 0.05, 0.01)
+    ax = _thrust_figure(log).axes[0]
+    horizontal = {line.get_label(): sorted({float(y) for y in line.get_ydata()})
+                  for line in ax.lines if len(set(line.get_ydata())) == 1 and
+                  line.get_xdata()[0] == 0 and line.get_xdata()[-1] == 1}
+    levels = sorted({y for ys in horizontal.values() for y in ys})
+    assert levels == [-30.0, -25.0, 30.0, 50.0]
+    assert "limits [-30, 30] N: 1, 2, 5, 6" in horizontal
+    assert "limits [-25, 50] N: 3, 4" in horizontal

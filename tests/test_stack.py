@@ -27,13 +27,13 @@ def test_evaluate_stacks_rows_per_level(dims, nv):
             else:
                 tasks.append(LinearInequality(rng.normal(size=(m, nv)), np.ones(m), f"t{count}"))
         levels.append(tasks)
-    rows = Stack(levels).evaluate()
+    rows = Stack(levels).evaluate(None)
     assert len(rows) == len(dims)
     for level, lv in zip(levels, rows, strict=True):
-        assert lv.J.shape == (sum(t.rows().dim for t in level), nv)
+        assert lv.J.shape == (sum(t.rows(None).dim for t in level), nv)
         for t in level:
             part = lv.slices[t.name]
-            np.testing.assert_array_equal(lv.J[part], t.rows().J)
+            np.testing.assert_array_equal(lv.J[part], t.rows(None).J)
             assert np.all(lv.equality[part] == isinstance(t, LinearTask))
 
 
@@ -48,7 +48,7 @@ def test_state_stack_uses_robot_nv(robot, rng):
 def test_violation_and_residual():
     stack = Stack([[LinearTask(np.eye(2), [1.0, 2.0], "eq"),
                     LinearInequality(np.eye(2), [0.5, 5.0], "ineq")]])
-    (lv,) = stack.evaluate()
+    (lv,) = stack.evaluate(None)
     np.testing.assert_allclose(lv.violation(np.array([1.0, 1.0])), [0.0, 1.0, 0.5, 0.0])
     assert lv.residual(np.array([1.0, 2.0])) == pytest.approx(0.5)
 
@@ -65,6 +65,6 @@ def test_bad_stacks():
         Stack([t, LinearTask(np.eye(3), np.zeros(3), "same")])
     mixed = Stack([t, LinearTask(np.eye(4), np.zeros(4), "wide")])
     with pytest.raises(TaskError, match="different widths"):
-        mixed.evaluate()
+        mixed.evaluate(None)
     with pytest.raises(TaskError, match="columns"):
-        mixed.evaluate(nv=3)
+        mixed.evaluate(None, nv=3)

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from usm_qp import FrameNotFound, TaskError
+from usm_qp import FrameNotFound, Stack, TaskError
 from usm_qp.tasks import (
     BaseVelocityLimits,
     FrameOrientation,
@@ -113,20 +113,20 @@ def test_set_and_velocity_limits(robot, rng):
     np.testing.assert_allclose(rows.lower, 2.0 * (robot.joint_lower - q[7:]))
     np.testing.assert_allclose(rows.upper, 2.0 * (robot.joint_upper - q[7:]))
     assert rows.kind is TaskKind.SET
-    jv = JointVelocityLimits(robot, 0.5).rows()
+    jv = JointVelocityLimits(robot, 0.5).rows(state)
     np.testing.assert_array_equal(jv.upper, 0.5)
     assert np.all(jv.J[:, :6] == 0)
-    bv = BaseVelocityLimits(robot, linear=1.0, angular=[0.1, 0.2, 0.3]).rows()
+    bv = BaseVelocityLimits(robot, linear=1.0, angular=[0.1, 0.2, 0.3]).rows(state)
     np.testing.assert_array_equal(bv.upper, [1, 1, 1, 0.1, 0.2, 0.3])
     assert np.all(bv.J[:, 6:] == 0)
 
 
 def test_linear_tasks_need_no_state():
     J, v = np.arange(28.0).reshape(2, 14), np.array([1.0, 2.0])
-    rows = LinearTask(J, v, name="raw").rows()
+    rows = LinearTask(J, v, name="raw").rows(None)
     np.testing.assert_array_equal(rows.J, J)
     np.testing.assert_array_equal(rows.upper, v)
-    ineq = LinearInequality(J, [1.0, np.inf]).rows()
+    ineq = LinearInequality(J, [1.0, np.inf]).rows(None)
     assert np.all(ineq.lower == -np.inf)
     assert ineq.kind is TaskKind.INEQUALITY
 
@@ -134,7 +134,7 @@ def test_linear_tasks_need_no_state():
 def test_zero_row_task_rows_are_legal():
     rows = TaskRows.empty("inactive", 14, TaskKind.EQUALITY)
     assert rows.J.shape == (0, 14) and rows.dim == 0 and rows.nv == 14
-    assert LinearTask(np.zeros((0, 14)), np.zeros(0)).rows().J.shape == (0, 14)
+    assert LinearTask(np.zeros((0, 14)), np.zeros(0)).rows(None).J.shape == (0, 14)
 
 
 @pytest.mark.parametrize(
@@ -175,4 +175,4 @@ def test_unknown_frame_is_frame_not_found(robot):
 
 def test_state_tasks_without_state_raise(robot):
     with pytest.raises(TaskError, match="needs a KinematicState"):
-        FramePosition(robot, "end_effector", [0, 0, 0]).rows()
+        Stack([FramePosition(robot, "end_effector", [0, 0, 0])]).evaluate(None)

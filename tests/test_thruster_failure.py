@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from usm_qp.control.allocation import ThrustAllocator
-from usm_qp.errors import ConfigError
+from usm_qp.errors import AllocationError, ConfigError, SimulationError
 from usm_qp.paths import TASKS_DIR
 from usm_qp.scenarios import load_scenario
 from usm_qp.scenarios.runner import run_scenario
@@ -62,8 +62,18 @@ def test_pinv_allocation_skips_failed_thrusters(robot, rng):
     T = robot.thruster_matrix(q)
     result = allocator.allocate(T, np.array([20.0, 5.0, -3.0, 0.5, 1.0, -2.0]))
     assert result.u[2] == 0.0 and np.abs(result.u).max() > 0.0
-    with pytest.raises(ConfigError, match="mode"):
+    with pytest.raises(AllocationError, match="mode"):
         allocator.fail_thruster(1, "wobbly")
+    with pytest.raises(AllocationError, match="index >= 0"):
+        allocator.fail_thruster(-1)
+
+
+def test_simulator_refuses_a_thruster_it_does_not_have(robot):
+    sim = Simulator(robot)
+    with pytest.raises(SimulationError, match="index .* must be < 7, got 7"):
+        sim.fail_thruster(7)
+    with pytest.raises(SimulationError, match="zero or stuck"):
+        sim.fail_thruster(1, "melted")
 
 
 def test_simulator_applies_zero_and_stuck_faults(robot):
@@ -106,7 +116,7 @@ def test_fault_config_is_checked(robot):
         load_scenario(TASK, sets=["faults.thrusters=[0]"])
     with pytest.raises(ConfigError, match="repeated"):
         load_scenario(TASK, sets=["faults.thrusters=[3, 3]"])
-    with pytest.raises(ConfigError, match="zero, stuck"):
+    with pytest.raises(ConfigError, match="faults.mode.*zero.*stuck"):
         load_scenario(TASK, sets=["faults.mode=\"off\""])
     with pytest.raises(ConfigError, match="faults.time_s"):
         load_scenario(TASK, sets=["faults.time_s=-1.0"])

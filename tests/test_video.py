@@ -46,3 +46,30 @@ def test_run_with_video_writes_an_mp4_with_one_frame_per_tenth_second(tmp_path):
     frames = _frames(out / "video.mp4")
     assert len(frames) == 10  # 1 s at 10 frames per second
     assert frames[0].shape == (480, 640, 3)
+
+
+def test_camera_follows_the_base_of_any_robot(tmp_path):
+    """The default camera tracks the body of the free joint (the base), so a robot far from
+    the origin is still in the middle of the picture: the second robot (teal, base module
+    2) placed 30 m away."""
+    import mujoco
+
+    from usm_qp import Robot
+    from usm_qp.kinematics.mujoco_convert import qpos_from_q
+    from usm_qp.paths import ROBOTS_DIR
+    from usm_qp.reports.video import _base_body
+
+    robot = Robot.from_mjcf(ROBOTS_DIR / "usm7.xml")
+    model = mujoco.MjModel.from_xml_path(str(robot.path))
+    assert _base_body(model) == model.site_bodyid[model.site(robot.roles["base"]).id]
+    assert model.body(_base_body(model)).name == "module_2"
+    q = robot.neutral()
+    q[:3] = [30.0, -20.0, 5.0]
+    out = render_video(model, np.tile(qpos_from_q(q), (2, 1)), tmp_path / "far.mp4",
+                       width=320, height=240, distance=4.0)
+    frame = _frames(out)[0].astype(int)
+    r, g, b = frame[..., 0], frame[..., 1], frame[..., 2]
+    hull = (g > 110) & (b > 110) & (r < 110)  # the teal modules
+    assert hull.sum() > 300
+    rows, cols = np.nonzero(hull)
+    assert abs(rows.mean() - 120) < 40 and abs(cols.mean() - 160) < 50

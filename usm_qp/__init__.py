@@ -11,7 +11,7 @@ from usm_qp.errors import (
 )
 from usm_qp.kinematics import KinematicState, Robot
 from usm_qp.paths import DEFAULT_ROBOT, ROBOTS_DIR
-from usm_qp.resolutions import HQP, SRMTP, LevelReport, Solution, WeightedQP
+from usm_qp.resolutions import HQP, SRMTP, Fallback, LevelReport, Solution, WeightedQP
 from usm_qp.stack import Stack
 from usm_qp.tasks import (
     BaseVelocityLimits,
@@ -39,6 +39,7 @@ __all__ = [
     "ROBOTS_DIR",
     "SRMTP",
     "BaseVelocityLimits",
+    "Fallback",
     "FeedbackTask",
     "FrameOrientation",
     "FramePose",
@@ -67,17 +68,24 @@ __all__ = [
     "SolverNotFound",
     "TaskError",
     "UsmQpError",
+    "CollisionAvoidance",
+    "SelfCollision",
+    "VelocityDamper",
 ]
+
+_LAZY = {  # loaded on first use: they pull in Coal and MuJoCo
+    "World": "usm_qp.collision",
+    "ThrustAllocator": "usm_qp.control.allocation",
+    "CollisionAvoidance": "usm_qp.tasks.collision_avoidance",
+    "VelocityDamper": "usm_qp.tasks.collision_avoidance",
+    "SelfCollision": "usm_qp.tasks.self_collision",
+}
 
 
 def __getattr__(name: str):
-    """World (Coal) and ThrustAllocator load lazily: they pull in Coal and MuJoCo."""
-    if name == "World":
-        from usm_qp.collision import World
+    """The names of ``_LAZY`` load lazily (Coal and MuJoCo cost import time)."""
+    if name in _LAZY:
+        import importlib
 
-        return World
-    if name == "ThrustAllocator":
-        from usm_qp.control.allocation import ThrustAllocator
-
-        return ThrustAllocator
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'usm_qp' has no attribute {name!r}")

@@ -21,6 +21,8 @@ QPSolveError        a QP back-end that failed or returned no (valid) solution
 ConfigError         a scenario file or a command-line override
 ResultsError        a results folder that is missing, unreadable or from another version
 DivergenceError     a simulation whose state became non-finite
+ClusterError        a Dask cluster that cannot be reached, has no worker, or whose
+                    workers have other package versions than the client
 ==================  ==================================================================
 
 The parameter categories also derive from ValueError (and FrameNotFound from KeyError),
@@ -109,3 +111,7 @@ class ResultsError(UsmQpError):
 
 class DivergenceError(UsmQpError):
     """The simulated state became non-finite (or MuJoCo rejected its acceleration)."""
+
+
+class ClusterError(UsmQpError):
+    """A Dask cluster that cannot be reached, has no worker, or runs other versions."""

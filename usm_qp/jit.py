@@ -4,11 +4,12 @@ Every matrix of an IK tick is at most ~14 wide, so in numpy a tick is a few doze
 whose cost is their ~1 us call overhead, not their arithmetic (docs/benchmarks.md). The
 resolutions' cascades and the collision step's broad phase and Jacobian rows therefore
 run as numba ``@jit`` functions (LAPACK through numba's own bindings), one call per
-tick or per QP instead of one per matrix operation.
+tick or per level instead of one per matrix operation; each compiled cascade has a plain
+numpy reference beside it (:mod:`usm_qp.resolutions.srmtp_reference`,
+:mod:`usm_qp.resolutions.hqp_reference`).
 
 Compiled code is cached on disk next to the modules (``__pycache__``), so only the first
-run on a machine pays the compilation (a few seconds per kernel module);
-``NUMBA_DISABLE_JIT=1`` runs the same kernels as plain Python (for debugging).
+run on a machine pays the compilation (a few seconds per kernel module).
 """
 
 from __future__ import annotations
@@ -28,19 +29,14 @@ if sys.platform != "win32":
                                             types.intc(types.intc, types.voidptr))
 
     @jit
-    def monotonic(buffer: np.ndarray) -> float:
-        """Seconds on the monotonic clock (``time.monotonic``), readable inside a kernel;
-        ``buffer`` is a scratch (2,) int64 array (a C ``timespec``)."""
-        _clock_gettime(_CLOCK, buffer.ctypes)
-        return buffer[0] + 1e-9 * buffer[1]
+    def monotonic() -> float:
+        """Seconds on the monotonic clock (``time.monotonic``), readable inside a kernel."""
+        timespec = np.empty(2, dtype=np.int64)  # a C struct timespec
+        _clock_gettime(_CLOCK, timespec.ctypes)
+        return timespec[0] + 1e-9 * timespec[1]
 else:  # pragma: no cover - no clock_gettime: per-level times read 0
 
     @jit
-    def monotonic(buffer: np.ndarray) -> float:
+    def monotonic() -> float:
         """0.0 (no clock_gettime on this platform)."""
         return 0.0
-
-
-def clock_buffer() -> np.ndarray:
-    """The scratch array :func:`monotonic` writes into."""
-    return np.zeros(2, dtype=np.int64)

@@ -10,17 +10,29 @@ from pathlib import Path
 
 import numpy as np
 
+from usm_qp.control.added_mass import RHO_WATER
 from usm_qp.kinematics import Robot
 from usm_qp.kinematics.mujoco_convert import check_joint_order, jacobian_to_zeta, qpos_from_q
 
-BENT_JOINTS_DEG = (20.0, -15.0, 25.0, 10.0, -20.0, 15.0, -25.0, -10.0)
+BENT_JOINTS_DEG = (20.0, -15.0, 25.0, 10.0, -20.0, 15.0, -25.0, -10.0)  # repeated as needed
 
 
 def bent_configuration(robot: Robot) -> np.ndarray:
-    """A fixed bent configuration used by the report and the docs."""
+    """A fixed bent configuration used by the report and the docs: BENT_JOINTS_DEG in
+    joint order, repeated for robots with more joints, within each joint's limits."""
     q = robot.neutral()
-    q[7:] = np.radians(BENT_JOINTS_DEG[: robot.n_joints])
+    angles = np.radians(np.resize(BENT_JOINTS_DEG, robot.n_joints))
+    q[7:] = np.clip(angles, robot.joint_lower, robot.joint_upper)
     return q
+
+
+def chain_points(robot: Robot, state) -> np.ndarray:
+    """The body's centre line, tail -> front: the rear tip, every joint, the front tip."""
+    joints = [robot.model.getJointId(m.joint) for m in robot.modules if m.joint is not None]
+    points = [state.position("rear")]
+    points += [state.data.oMi[j].translation.copy() for j in joints]
+    points.append(state.position("end_effector"))
+    return np.array(points)
 
 
 def mujoco_agreement(robot: Robot, n_configs: int = 20, seed: int = 0) -> dict[str, float]:
@@ -61,9 +73,16 @@ def model_report(robot: Robot) -> dict:
         "joint_limits_deg": [float(np.degrees(robot.joint_upper.min())),
                              float(np.degrees(robot.joint_upper.max()))],
         "frames": robot.frame_names,
-        "modules": [{"name": m.name, "length_m": m.length, "radius_m": m.radius,
-                     "mass_kg": m.mass} for m in robot.modules],
+        "roles": robot.roles,
+        "modules": [{"name": m.name, "body": m.body, "joint": m.joint, "length_m": m.length,
+                     "radius_m": m.radius, "mass_kg": m.mass, "volume_l": 1e3 * m.volume}
+                    for m in robot.modules],
+        "rear_modules": list(robot.rear_modules),
+        "thrusters": [{"site": name, "lower_n": float(lo), "upper_n": float(hi)}
+                      for name, lo, hi in zip(robot.thruster_names, *robot.thrust_limits,
+                                              strict=True)],
         "total_mass_kg": robot.total_mass,
+        "displaced_mass_kg": RHO_WATER * robot.total_volume,
         "total_length_m": robot.total_length,
         "thruster_matrix_rank": {
             "straight": int(np.linalg.matrix_rank(T_straight, tol=1e-9)),
@@ -85,8 +104,7 @@ def plot_model(robot: Robot, path: Path) -> None:
     for col, (label, q) in enumerate((("straight", robot.neutral()),
                                       ("bent", bent_configuration(robot)))):
         state = robot.state(q)
-        chain = ["rear"] + [m.joint_frame for m in robot.modules[1:]] + ["end_effector"]
-        pts = np.array([state.data.oMf[robot.model.getFrameId(n)].translation for n in chain])
+        pts = chain_points(robot, state)
         for row, (a, b, name) in enumerate(((0, 1, "y [m]"), (0, 2, "z [m]"))):
             ax = axes[row, col]
             ax.plot(pts[:, a], pts[:, b], "-o", color="goldenrod", lw=6, ms=3)

@@ -1,12 +1,16 @@
-"""QP back-ends chosen by name, through qpsolvers (SPEC section 5; STYLE rule 3).
+"""QP back-ends chosen by name, through qpsolvers, and checked answers.
 
-One registry maps a name to a qpsolvers back-end, its pip extra and the options usm-qp
-uses (tight tolerances so that back-ends agree). :func:`solve_qp` solves
+One registry (:data:`BACKENDS`) maps a name to a qpsolvers back-end, its pip extra, the
+settings usm-qp uses (tight tolerances, so that back-ends agree; docs/solvers.md says
+why each) and the settings of its cold retry. :func:`solve_qp` solves
 
     minimise 1/2 x^T H x + c^T x  s.t.  G x <= h,  A x = b,  lb <= x <= ub
 
-and returns x or raises :class:`QPSolveError`; it is shared by the IK resolutions and the
-thrust allocator. Names are never picked silently: an unknown or missing back-end raises
+and :class:`QPWorkspace` the two-sided form ``lower <= C x <= upper`` of the IK hot path
+(through the back-ends' own APIs where that measured faster). Both return x or raise
+:class:`~usm_qp.errors.QPSolveError`: a back-end that raises, returns nothing, returns
+NaN or a point that violates its own constraints has failed, and never answers. Names
+are never picked silently: an unknown or missing back-end raises
 :class:`~usm_qp.errors.SolverNotFound` listing the installed ones.
 """
 
@@ -19,37 +23,63 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as spa
 
-from usm_qp.errors import QPSolveError, SolverNotFound
+from usm_qp.checks import as_name
+from usm_qp.errors import ParameterError, QPSolveError, SolverNotFound
+from usm_qp.jit import jit
+
+ANSWER_TOL = 1e-6  # an answer violating a constraint by more than this (x (1 + |bound|)) failed
 
 
 @dataclass(frozen=True)
 class Backend:
-    """A registered QP back-end: qpsolvers name, pip extra and default options."""
+    """A registered QP back-end: qpsolvers name, pip extra, settings and retry settings.
+
+    ``options``: the settings of every solve, as qpsolvers' keyword arguments (the native
+    paths of :class:`~usm_qp.resolutions.workspace.QPWorkspace` read the same names);
+    ``retry``: the settings of the one cold
+    retry after a failed solve (None: no retry, the back-end is deterministic);
+    ``sparse``: it wants scipy.sparse CSC matrices; ``function``: a custom back-end
+    ``function(problem: QPProblem, initvals, **options) -> x`` (None for "no
+    solution"; it may raise), None for qpsolvers' own.
+    """
 
     name: str
     extra: str
     options: dict = field(default_factory=dict)
-    sparse: bool = False  # the back-end wants scipy.sparse CSC matrices
-    fallback: dict | None = None  # looser options retried once if the tight ones fail
-    # a custom back-end: function(problem: QPProblem, initvals, **options) -> x, or None
-    # for "no solution"; it may raise (reported as "error"). None: qpsolvers' back-end
+    sparse: bool = False
+    retry: dict | None = None
     function: Callable | None = None
 
 
-_TIGHT = {"eps_abs": 1e-10, "eps_rel": 0.0}
+_PROXQP = {"eps_abs": 1e-9, "eps_rel": 0.0, "check_duality_gap": True,
+           "eps_duality_gap_abs": 1e-9, "eps_duality_gap_rel": 0.0, "rho": 1e-9}
 BACKENDS: dict[str, Backend] = {
     b.name: b
     for b in (
-        Backend("proxqp", "proxqp", dict(_TIGHT), fallback={"eps_abs": 1e-8, "eps_rel": 0.0}),
-        Backend("osqp", "osqp", {"eps_abs": 1e-8, "eps_rel": 0.0, "polishing": True,
-                                 "max_iter": 100_000}, True,
-                fallback={"eps_abs": 1e-6, "eps_rel": 0.0, "polishing": True}),
-        Backend("daqp", "daqp"),
+        Backend("proxqp", "proxqp", _PROXQP,
+                retry={**_PROXQP, "eps_abs": 1e-7, "eps_duality_gap_abs": 1e-7,
+                       "max_iter": 100_000}),
+        Backend("osqp", "osqp", {"eps_abs": 1e-6, "eps_rel": 0.0, "polishing": True,
+                                 "polish_refine_iter": 10, "max_iter": 100_000,
+                                 "eps_dual_inf": 1e-14, "raise_error": False}, True,
+                retry={"eps_abs": 1e-5, "eps_rel": 0.0, "polishing": True,
+                       "polish_refine_iter": 10, "max_iter": 200_000,
+                       "eps_dual_inf": 1e-14, "scaling": 0, "raise_error": False}),
+        Backend("daqp", "daqp", {"primal_tol": 1e-9, "eps_prox": 1e-6, "eta_prox": 1e-12},
+                retry={"primal_tol": 1e-8, "eps_prox": 1e-8, "eta_prox": 1e-10,
+                       "iter_limit": 100_000}),
         Backend("quadprog", "quadprog"),
         Backend("clarabel", "clarabel",
-                {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}, True,
-                {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}),
-        Backend("piqp", "piqp", dict(_TIGHT), fallback={"eps_abs": 1e-8, "eps_rel": 0.0}),
+                {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-9,
+                 "tol_ktratio": 1e-8, "max_iter": 400}, True,
+                {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8,
+                 "max_iter": 500}),
+        Backend("piqp", "piqp", {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense",
+                                 "eps_duality_gap_abs": 1e-11, "eps_duality_gap_rel": 0.0,
+                                 "max_iter": 500},
+                retry={"eps_abs": 1e-8, "eps_rel": 0.0, "backend": "sparse",
+                       "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 0.0,
+                       "max_iter": 1000}),
         Backend("cvxopt", "cvxopt"),
         Backend("ecos", "ecos", sparse=True),
         Backend("highs", "highs", sparse=True),
@@ -64,15 +94,35 @@ BACKENDS: dict[str, Backend] = {
 
 
 def register_backend(name: str, function: Callable, options: dict | None = None) -> Backend:
-    """Register ``function(problem, initvals, **options) -> x | None`` as back-end ``name``.
+    """Register ``function(problem, initvals, **options) -> x | None`` as back-end ``name``
+    (docs/architecture.md, "Add a QP back-end").
 
     It is then chosen by name like any qpsolvers back-end (resolutions, allocator,
     scenario files). Returns the :class:`Backend`; an existing name is replaced.
     """
-    if not isinstance(name, str) or not name or not callable(function):
-        raise ValueError("register_backend needs a name and a callable")
+    as_name(name, "register_backend: name")
+    if not callable(function):
+        raise ParameterError(f"register_backend: function must be callable, got {function!r}")
+    if options is not None and not isinstance(options, dict):
+        raise ParameterError(f"register_backend: options must be a dict, got {options!r}")
     backend = BACKENDS[name] = Backend(name, "", dict(options or {}), function=function)
     return backend
+
+
+def check_options(solver: str, options: dict, what: str, error=ParameterError) -> dict:
+    """``options`` if back-end ``solver`` accepts them: one small QP is solved with them
+    (an unknown or bad option would otherwise fail every solve, later); ``error``
+    naming ``what`` otherwise."""
+    if not options:
+        return options
+    backend = get_backend(solver)
+    probe = QPProblem(np.eye(2), -np.ones(2), np.eye(2), np.full(2, 0.5))
+    try:
+        solve_once(probe, backend, {**backend.options, **options})
+    except QPSolveError as e:
+        raise error(f"{what}: back-end {solver!r} rejects the options {options}: "
+                    f"{e.__cause__ or e}") from None
+    return options
 
 
 def available_solvers() -> list[str]:
@@ -112,14 +162,137 @@ class QPProblem:
     ub: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        n = len(self.c)
-        if np.shape(self.H) != (n, n):
-            raise ValueError(f"QP: H has shape {np.shape(self.H)}, expected ({n}, {n})")
+        for what in ("H", "c", "G", "h", "A", "b", "lb", "ub"):
+            value = getattr(self, what)
+            if value is not None:
+                object.__setattr__(self, what, _qp_array(what, value))
+        n = self.c.shape[0] if self.c.ndim == 1 else -1
+        if self.c.ndim != 1 or self.H.shape != (n, n):
+            raise ParameterError(f"QP: H has shape {self.H.shape}, c {self.c.shape}; "
+                                 "expected (n, n) and (n,)")
         for M, v, what in ((self.G, self.h, "G/h"), (self.A, self.b, "A/b")):
             if (M is None) != (v is None):
-                raise ValueError(f"QP: {what} must be given together")
-            if M is not None and (np.shape(M) != (len(v), n)):
-                raise ValueError(f"QP: {what} shapes {np.shape(M)} / {np.shape(v)} disagree")
+                raise ParameterError(f"QP: {what} must be given together")
+            if M is not None and (M.shape != (len(v), n) or v.ndim != 1):
+                raise ParameterError(f"QP: {what} shapes {M.shape} / {v.shape} disagree "
+                                     f"(n = {n})")
+        for v, what in ((self.lb, "lb"), (self.ub, "ub")):
+            if v is not None and v.shape != (n,):
+                raise ParameterError(f"QP: {what} has shape {v.shape}, expected ({n},)")
+
+    def violation(self, x: np.ndarray) -> float:
+        """The largest constraint violation at x, relative to 1 + |bound| (inf when x is
+        not finite)."""
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        if not np.isfinite(x).all():
+            return np.inf
+        worst = 0.0
+        if self.G is not None:
+            worst = max_violation(self.G, np.full(len(self.h), -np.inf), self.h, x)
+        if self.A is not None:
+            worst = max(worst, max_violation(self.A, self.b, self.b, x))
+        for bound, excess in ((self.lb, None if self.lb is None else self.lb - x),
+                              (self.ub, None if self.ub is None else x - self.ub)):
+            finite = None if bound is None else np.isfinite(bound)
+            if finite is not None and finite.any():
+                worst = max(worst, float(np.max(excess[finite] /
+                                                (1.0 + np.abs(bound[finite])))))
+        return worst
+
+
+def _qp_array(what: str, value) -> np.ndarray:
+    """A float matrix (H, G, A) or vector (the others) with no NaN (inf only in the
+    bounds h, lb, ub), else ParameterError."""
+    try:
+        a = value if type(value) is np.ndarray and value.dtype == np.float64 else \
+            np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ParameterError(f"QP: {what} is not numeric ({e})") from None
+    ndim = 2 if what in ("H", "G", "A") else 1
+    if a.ndim != ndim:
+        raise ParameterError(f"QP: {what} must be {ndim}-D, got shape {a.shape}")
+    if what in ("h", "lb", "ub"):
+        if np.isnan(a).any():
+            raise ParameterError(f"QP: {what} contains NaN")
+    elif not np.isfinite(a).all():
+        raise ParameterError(f"QP: {what} contains NaN or inf")
+    return a
+
+
+@jit
+def max_violation(C, lower, upper, x):
+    """The largest violation of ``lower <= C x <= upper`` relative to 1 + |bound| (inf
+    bounds ignored); inf when x has a NaN or inf entry."""
+    for v in x:
+        if not np.isfinite(v):
+            return np.inf
+    worst = 0.0
+    for i in range(C.shape[0]):
+        Cx = np.dot(C[i], x)
+        if np.isfinite(upper[i]):
+            worst = max(worst, (Cx - upper[i]) / (1.0 + abs(upper[i])))
+        if np.isfinite(lower[i]):
+            worst = max(worst, (lower[i] - Cx) / (1.0 + abs(lower[i])))
+    return worst
+
+
+def checked(x, solver: str, violation: Callable[[np.ndarray], float]) -> np.ndarray:
+    """``x`` as a float array if it is an answer: not None, finite, and within ANSWER_TOL
+    of its constraints (``violation(x)``, inf for a non-finite x); QPSolveError with
+    reason "invalid answer" otherwise."""
+    if x is None:
+        raise QPSolveError(f"QP solver {solver!r} found no solution (infeasible or failed)")
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    worst = violation(x)
+    if worst > ANSWER_TOL:
+        what = "NaN or inf" if worst == np.inf else \
+            f"a point violating its constraints by {worst:.1e}"
+        raise QPSolveError(f"QP solver {solver!r} returned {what}", "invalid answer")
+    return x
+
+
+def solve_qp(problem: QPProblem, solver: str, initvals: np.ndarray | None = None,
+             **options) -> np.ndarray:
+    """Solve ``problem`` with the back-end ``solver``; returns x, raises QPSolveError.
+
+    ``options`` override the registry's settings; a failed solve is retried once, cold,
+    with the back-end's ``retry`` settings.
+    """
+    backend = get_backend(solver)
+    if not isinstance(problem, QPProblem):
+        raise ParameterError(f"solve_qp: problem must be a QPProblem, got "
+                             f"{type(problem).__name__}")
+    try:
+        return solve_once(problem, backend, {**backend.options, **options}, initvals)
+    except QPSolveError:
+        if backend.retry is None:
+            raise
+    return solve_once(problem, backend, {**backend.retry, **options})
+
+
+def solve_once(problem: QPProblem, backend: Backend, kwargs: dict,
+               initvals: np.ndarray | None = None) -> np.ndarray:
+    """One solve of ``problem`` by ``backend`` with exactly ``kwargs`` (no retry)."""
+    if backend.function is not None:
+        try:
+            x = backend.function(problem, initvals, **kwargs)
+        except QPSolveError:
+            raise
+        except Exception as e:  # a custom back-end may raise anything
+            raise QPSolveError(f"QP solver {backend.name!r} failed: {e}", "error") from e
+        return checked(x, backend.name, problem.violation)
+    G, h = _finite_rows(problem.G, problem.h)
+    H, A = problem.H, problem.A
+    if backend.sparse:
+        H = spa.csc_matrix(H)
+        G = None if G is None else spa.csc_matrix(G)
+        A = None if A is None else spa.csc_matrix(A)
+    try:
+        x = qpsolvers.solve_qp(H, problem.c, G, h, A, problem.b, problem.lb, problem.ub,
+                               solver=backend.name, initvals=initvals, **kwargs)
+    except Exception as e:  # back-ends raise their own types on bad problems
+        raise QPSolveError(f"QP solver {backend.name!r} failed: {e}", "error") from e
+    return checked(x, backend.name, problem.violation)
 
 
 def _finite_rows(G, h):
@@ -130,166 +303,3 @@ def _finite_rows(G, h):
     if not np.any(keep):
         return None, None
     return (G, h) if np.all(keep) else (G[keep], h[keep])
-
-
-def solve_qp(problem: QPProblem, solver: str, initvals: np.ndarray | None = None,
-             **options) -> np.ndarray:
-    """Solve ``problem`` with the back-end ``solver``; returns x, raises QPSolveError.
-
-    ``options`` override the registry's defaults for that back-end; if the tight
-    defaults fail, the back-end's looser ``fallback`` options are tried once.
-    """
-    backend = get_backend(solver)
-    try:
-        return _solve(problem, backend, initvals, {**backend.options, **options})
-    except QPSolveError:
-        if backend.fallback is None:
-            raise
-    return _solve(problem, backend, initvals, {**backend.fallback, **options})
-
-
-def _solve(problem: QPProblem, backend: Backend, initvals, kwargs: dict) -> np.ndarray:
-    solver = backend.name
-    if backend.function is not None:
-        return _solve_custom(problem, backend, initvals, kwargs)
-    G, h = _finite_rows(problem.G, problem.h)
-    H, A = problem.H, problem.A
-    if backend.sparse:
-        H = spa.csc_matrix(H)
-        G = None if G is None else spa.csc_matrix(G)
-        A = None if A is None else spa.csc_matrix(A)
-    try:
-        x = qpsolvers.solve_qp(
-            H, problem.c, G, h, A, problem.b, problem.lb, problem.ub,
-            solver=backend.name, initvals=initvals, **kwargs,
-        )
-    except Exception as e:  # back-ends raise their own types on bad problems
-        raise QPSolveError(f"QP solver {solver!r} failed: {e}", reason="error") from e
-    if x is None or not np.all(np.isfinite(x)):
-        raise QPSolveError(f"QP solver {solver!r} found no solution (infeasible or failed)")
-    return np.asarray(x, dtype=float)
-
-
-def _solve_custom(problem: QPProblem, backend: Backend, initvals, kwargs: dict) -> np.ndarray:
-    """A registered function back-end: its exceptions and None become QPSolveError."""
-    try:
-        x = backend.function(problem, initvals, **kwargs)
-    except QPSolveError:
-        raise
-    except Exception as e:  # a custom back-end may raise anything
-        raise QPSolveError(f"QP solver {backend.name!r} failed: {e}", reason="error") from e
-    if x is None or not np.all(np.isfinite(x)):
-        raise QPSolveError(f"QP solver {backend.name!r} found no solution")
-    return np.asarray(x, dtype=float)
-
-
-_DAQP_INF = 1e30  # daqp reads |bound| >= 1e30 as no bound
-_PROXQP_INF = 1e20  # proxsuite's infinity
-
-
-class QPWorkspace:
-    """A reusable solver for the IK hot path: min 1/2 x^T H x + c^T x, lower <= C x <= upper.
-
-    Measured on the HQP levels (benchmarks/micro.py): the back-ends' own APIs beat
-    qpsolvers' generic conversion for small dense QPs, so
-
-    * ``proxqp``: one proxsuite dense ``QP`` per problem size, updated in place
-      (``update`` + ``solve``) and warm-started from its previous solution;
-    * ``daqp``: ``daqp.solve`` with two-sided rows natively;
-    * ``quadprog``: ``quadprog.solve_qp`` with the rows split into ``C^T x >= b``;
-    * any other back-end: :func:`solve_qp` (qpsolvers), ``G x <= h`` form.
-
-    ``options`` other than the defaults force the qpsolvers path (they are its kwargs).
-    """
-
-    def __init__(self, solver: str, **options):
-        self.backend = get_backend(solver)
-        self.solver = solver
-        self.options = options
-        self._proxqp: dict[tuple[int, int], object] = {}
-        native = {"proxqp": self._solve_proxqp, "daqp": self._solve_daqp,
-                  "quadprog": self._solve_quadprog}
-        self._native = None if options else native.get(solver)
-
-    def solve(self, H: np.ndarray, c: np.ndarray, C: np.ndarray, lower: np.ndarray,
-              upper: np.ndarray) -> np.ndarray:
-        """x, or QPSolveError naming the back-end."""
-        if self._native is not None:
-            try:
-                return self._native(H, c, C, lower, upper)
-            except QPSolveError:
-                raise
-            except Exception as e:  # the native APIs raise their own types on bad input
-                raise QPSolveError(f"QP solver {self.solver!r} failed: {e}",
-                                   reason="error") from e
-        up, lo = np.isfinite(upper), np.isfinite(lower)
-        G = np.vstack([C[up], -C[lo]])
-        h = np.concatenate([upper[up], -lower[lo]])
-        problem = QPProblem(H, c, G, h) if len(h) else QPProblem(H, c)
-        return solve_qp(problem, self.solver, **self.options)
-
-    def _solve_daqp(self, H, c, C, lower, upper):
-        import daqp
-
-        x, _, exitflag, _ = daqp.solve(
-            H, c, C, np.minimum(upper, _DAQP_INF), np.maximum(lower, -_DAQP_INF),
-            primal_tol=1e-9,
-        )
-        if exitflag < 1:
-            raise QPSolveError(f"QP solver 'daqp' found no solution (exit flag {exitflag})")
-        return np.asarray(x, dtype=float)
-
-    def _solve_quadprog(self, H, c, C, lower, upper):
-        import quadprog
-
-        up, lo = np.isfinite(upper), np.isfinite(lower)
-        Cq = np.vstack([-C[up], C[lo]]).T
-        b = np.concatenate([-upper[up], lower[lo]])
-        try:
-            return quadprog.solve_qp(H, -c, Cq, b, 0)[0]
-        except ValueError as e:  # "constraints are inconsistent" or a bad H
-            reason = "no solution" if "inconsistent" in str(e) else "error"
-            raise QPSolveError(f"QP solver 'quadprog' failed: {e}", reason=reason) from e
-
-    def _proxqp_fresh(self, H, c, C, lower, upper, eps_abs: float):
-        import proxsuite
-
-        qp = proxsuite.proxqp.dense.QP(H.shape[0], 0, C.shape[0])
-        qp.settings.eps_abs = eps_abs
-        qp.settings.eps_rel = 0.0
-        qp.settings.verbose = False
-        qp.init(H, c, None, None, C, lower, upper)
-        qp.solve()  # cold: warm-starting before a first result crashes proxsuite
-        return qp
-
-    def _solve_proxqp(self, H, c, C, lower, upper):
-        import proxsuite
-
-        solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        key = (H.shape[0], C.shape[0])
-        lower = np.maximum(lower, -_PROXQP_INF)
-        upper = np.minimum(upper, _PROXQP_INF)
-        qp = self._proxqp.get(key)
-        if qp is None:
-            qp = self._proxqp_fresh(H, c, C, lower, upper, self.backend.options["eps_abs"])
-            qp.settings.initial_guess = (
-                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            )
-            self._proxqp[key] = qp
-        else:
-            qp.update(H=H, g=c, C=C, l=lower, u=upper)
-            qp.solve()
-        if qp.results.info.status == solved:
-            return np.array(qp.results.x)
-        del self._proxqp[key]  # the next call starts cold
-        retry = self._proxqp_fresh(H, c, C, lower, upper, self.backend.fallback["eps_abs"])
-        if retry.results.info.status != solved:
-            raise QPSolveError(f"QP solver 'proxqp' found no solution "
-                               f"({retry.results.info.status})")
-        return np.array(retry.results.x)
-
-
-def solve_qp_two_sided(H: np.ndarray, c: np.ndarray, C: np.ndarray, lower: np.ndarray,
-                       upper: np.ndarray, solver: str, **options) -> np.ndarray:
-    """One-off min 1/2 x^T H x + c^T x s.t. lower <= C x <= upper (inf = no bound)."""
-    return QPWorkspace(solver, **options).solve(H, c, C, lower, upper)

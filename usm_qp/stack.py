@@ -1,58 +1,64 @@
 """A priority stack of tasks (thesis eq. 3.5's ordering), built apart from its solution.
 
 ``Stack(levels)`` holds an ordered list of priority levels, level 0 first (the thesis'
-task 1); each level is one task or a list of tasks of equal priority. ``evaluate(state)``
-returns :class:`StackRows`: a sequence with one :class:`LevelRows` per level (built on
-first access) that also holds every row packed in priority order (:func:`packed`), the
-form the compiled resolutions read.
+task 1); each level is one task or a list of tasks of equal priority.
+``evaluate(state)`` returns the tick's :class:`StackRows`: every task's rows stacked in
+priority order, ``lower <= J zeta <= upper``, with a per-row equality flag and the
+offsets of the levels. It is the one form every resolution reads; level k is
+``rows.level(k)`` (or ``rows[k]``), a StackRows of that level alone (views, no copy).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from functools import lru_cache
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from usm_qp.errors import TaskError
+from usm_qp.errors import StateError, TaskError
+from usm_qp.jit import jit
+from usm_qp.kinematics import KinematicState
 from usm_qp.tasks.base import Task, TaskKind, TaskRows
 
 
-@dataclass(eq=False)
-class LevelRows:
-    """One priority level's stacked rows ``lower <= J zeta <= upper`` (read-only by contract;
-    not frozen because building it is on every tick's hot path).
+class StackRows:
+    """One tick's rows ``lower <= J zeta <= upper`` of a stack (or of one of its levels).
 
-    ``equality[i]`` is True for rows from EQUALITY-kind task rows (``lower == upper``);
-    the others are inequality / set rows. ``slices`` maps each task name to its rows.
-    The partition is precomputed for the resolutions: ``J_eq zeta = v_eq`` (rows
-    ``eq_index``) and ``l_in <= J_in zeta <= u_in`` (rows ``in_index``).
+    ``J`` (m, nv), ``lower``, ``upper`` (m,): every task's rows in priority order;
+    ``equality`` (m,) bool: rows of EQUALITY-kind tasks (``lower == upper``), the others
+    are inequality / set rows; ``offsets`` (L+1,): level k owns rows
+    ``offsets[k]:offsets[k+1]``; ``names``: one name per level; ``tasks``: every task's
+    :class:`TaskRows` in the same order, level k's being ``tasks[starts[k]:starts[k+1]]``.
+    The arrays are C-contiguous float64 / bool / int64 (the layouts the compiled
+    resolutions take) and read-only by contract.
+
+    Built by :meth:`Stack.evaluate`, which checks the values once for all tasks (finite
+    J, no NaN bound, lower <= upper, finite equality targets; a TaskError naming the task
+    otherwise), and by :meth:`level` (views of checked rows).
     """
 
-    name: str
-    J: np.ndarray  # (m, nv)
-    lower: np.ndarray  # (m,)
-    upper: np.ndarray  # (m,)
-    equality: np.ndarray  # (m,) bool
-    slices: dict[str, slice]
-    tasks: tuple[TaskRows, ...]
-    J_eq: np.ndarray = field(repr=False, default=None)
-    v_eq: np.ndarray = field(repr=False, default=None)
-    J_in: np.ndarray = field(repr=False, default=None)
-    l_in: np.ndarray = field(repr=False, default=None)
-    u_in: np.ndarray = field(repr=False, default=None)
-    eq_index: np.ndarray = field(repr=False, default=None)
-    in_index: np.ndarray = field(repr=False, default=None)
+    __slots__ = ("names", "tasks", "starts", "J", "lower", "upper", "equality", "offsets")
 
-    def __post_init__(self) -> None:
-        if self.J_eq is None:  # built by hand: derive the partition
-            E = np.asarray(self.equality, dtype=bool)
-            for key, value in (("J_eq", self.J[E]), ("v_eq", self.lower[E]),
-                               ("J_in", self.J[~E]), ("l_in", self.lower[~E]),
-                               ("u_in", self.upper[~E]), ("eq_index", np.flatnonzero(E)),
-                               ("in_index", np.flatnonzero(~E))):
-                setattr(self, key, value)
+    def __init__(self, names: tuple[str, ...], tasks: tuple[TaskRows, ...],
+                 starts: tuple[int, ...], J: np.ndarray, lower: np.ndarray,
+                 upper: np.ndarray, equality: np.ndarray, offsets: np.ndarray):
+        self.names, self.tasks, self.starts = names, tasks, starts
+        self.J, self.lower, self.upper = J, lower, upper
+        self.equality, self.offsets = equality, offsets
+
+    def __len__(self) -> int:
+        """Number of levels L."""
+        return len(self.names)
+
+    def __getitem__(self, k: int) -> StackRows:
+        return self.level(k)
+
+    def __iter__(self) -> Iterator[StackRows]:
+        return (self.level(k) for k in range(len(self.names)))
+
+    @property
+    def nv(self) -> int:
+        """Size of zeta."""
+        return self.J.shape[1]
 
     @property
     def dim(self) -> int:
@@ -60,9 +66,30 @@ class LevelRows:
         return self.J.shape[0]
 
     @property
-    def nv(self) -> int:
-        """Size of zeta."""
-        return self.J.shape[1]
+    def name(self) -> str:
+        """The level names joined by ', ' (one level: its name)."""
+        return ", ".join(self.names)
+
+    @property
+    def slices(self) -> dict[str, slice]:
+        """Each task's rows: ``J[slices[name]]``."""
+        out, start = {}, 0
+        for rows in self.tasks:
+            out[rows.name] = slice(start, start + rows.dim)
+            start += rows.dim
+        return out
+
+    def level(self, k: int) -> StackRows:
+        """Level k's rows alone (views of these arrays)."""
+        L = len(self.names)
+        if not isinstance(k, int | np.integer) or isinstance(k, bool) or not -L <= k < L:
+            raise TaskError(f"stack rows: no level {k!r} in a stack of {L} levels")
+        k = int(k) % L
+        a, b = int(self.offsets[k]), int(self.offsets[k + 1])
+        tasks = self.tasks[self.starts[k]:self.starts[k + 1]]
+        return StackRows((self.names[k],), tasks, (0, len(tasks)), self.J[a:b],
+                         self.lower[a:b], self.upper[a:b], self.equality[a:b],
+                         np.array([0, b - a], dtype=np.int64))
 
     def violation(self, zeta: np.ndarray) -> np.ndarray:
         """Per row, the distance of J zeta to [lower, upper] (0 where satisfied)."""
@@ -70,152 +97,75 @@ class LevelRows:
         return np.maximum(Jz - self.upper, 0.0) + np.maximum(self.lower - Jz, 0.0)
 
     def residual(self, zeta: np.ndarray) -> float:
-        """Norm of the level's equality and inequality violation at zeta."""
+        """Norm of the rows' equality error and inequality violation at zeta."""
         return float(np.linalg.norm(self.violation(zeta)))
 
 
-def _cat(arrays: list[np.ndarray], empty: np.ndarray) -> np.ndarray:
-    if not arrays:
-        return empty
-    return arrays[0] if len(arrays) == 1 else np.concatenate(arrays)
+@jit
+def _first_bad_row(J, lower, upper, equality):
+    """The first row with a non-finite J entry, a NaN bound, lower > upper or an infinite
+    equality target; -1 when every row is good."""
+    for i in range(J.shape[0]):
+        for j in range(J.shape[1]):
+            if not np.isfinite(J[i, j]):
+                return i
+        lo, hi = lower[i], upper[i]
+        if np.isnan(lo) or np.isnan(hi) or lo > hi:
+            return i
+        if equality[i] and not (np.isfinite(lo) and lo == hi):
+            return i
+    return -1
 
 
-@lru_cache(maxsize=256)
-def _constants(m: int, nv: int):
-    """Read-only arrays shared by every level of this size (no per-tick allocation)."""
-    arrays = (np.zeros((0, nv)), np.zeros(0), np.zeros(0, dtype=np.intp), np.arange(m),
-              np.ones(m, dtype=bool), np.zeros(m, dtype=bool))
-    for a in arrays:
-        a.setflags(write=False)
-    return arrays
-
-
-def _single(name: str, rows: TaskRows, nv: int) -> LevelRows:
-    """A one-task level without copies."""
-    if rows.nv != nv:
-        raise TaskError(f"task {rows.name!r}: J has {rows.nv} columns, expected nv = {nv}")
-    m = rows.J.shape[0]
-    e0, e1, i0, everything, yes, no = _constants(m, nv)
-    level = object.__new__(LevelRows)  # the fields of LevelRows, without __init__'s checks
-    if rows.kind is TaskKind.EQUALITY:
-        level.__dict__.update(name=name, J=rows.J, lower=rows.lower, upper=rows.upper,
-                              equality=yes, slices={rows.name: slice(0, m)}, tasks=(rows,),
-                              J_eq=rows.J, v_eq=rows.lower, J_in=e0, l_in=e1, u_in=e1,
-                              eq_index=everything, in_index=i0)
+def _row_error(rows: StackRows, bad: int) -> TaskError:
+    """A TaskError naming the task of row ``bad`` and what is wrong with it."""
+    start = 0
+    for task in rows.tasks:
+        if start + task.dim > bad:
+            break
+        start += task.dim
+    i = bad - start
+    if not np.all(np.isfinite(task.J[i])):
+        problem = "Jacobian contains NaN or inf"
+    elif np.isnan(task.lower[i]) or np.isnan(task.upper[i]):
+        problem = "bounds contain NaN"
+    elif task.lower[i] > task.upper[i]:
+        problem = "a lower bound exceeds its upper bound"
     else:
-        level.__dict__.update(name=name, J=rows.J, lower=rows.lower, upper=rows.upper,
-                              equality=no, slices={rows.name: slice(0, m)}, tasks=(rows,),
-                              J_eq=e0, v_eq=e1, J_in=rows.J, l_in=rows.lower,
-                              u_in=rows.upper, eq_index=i0, in_index=everything)
-    return level
-
-
-def _stack_rows(name: str, parts: list[TaskRows], nv: int) -> LevelRows:
-    if len(parts) == 1:
-        return _single(name, parts[0], nv)
-    slices, start = {}, 0
-    eq_parts, in_parts, eq_idx, in_idx = [], [], [], []
-    for rows in parts:
-        if rows.nv != nv:
-            raise TaskError(f"task {rows.name!r}: J has {rows.nv} columns, expected nv = {nv}")
-        slices[rows.name] = slice(start, start + rows.dim)
-        if rows.kind is TaskKind.EQUALITY:
-            eq_parts.append(rows)
-            eq_idx.append(np.arange(start, start + rows.dim))
-        else:
-            in_parts.append(rows)
-            in_idx.append(np.arange(start, start + rows.dim))
-        start += rows.dim
-    e0, e1, i0 = np.zeros((0, nv)), np.zeros(0), np.zeros(0, dtype=np.intp)
-    J = _cat([r.J for r in parts], e0)
-    lower = _cat([r.lower for r in parts], e1)
-    upper = _cat([r.upper for r in parts], e1)
-    eq = np.zeros(start, dtype=bool)
-    eq_index = _cat(eq_idx, i0)
-    eq[eq_index] = True
-    return LevelRows(
-        name, J, lower, upper, eq, slices, tuple(parts),
-        J_eq=_cat([r.J for r in eq_parts], e0), v_eq=_cat([r.lower for r in eq_parts], e1),
-        J_in=_cat([r.J for r in in_parts], e0), l_in=_cat([r.lower for r in in_parts], e1),
-        u_in=_cat([r.upper for r in in_parts], e1), eq_index=eq_index,
-        in_index=_cat(in_idx, i0),
-    )
-
-
-class StackRows(Sequence):
-    """One tick's rows of a stack: ``rows[k]`` is level k's :class:`LevelRows` (built on
-    first access), :attr:`packed` every row in priority order.
-
-    ``packed`` = (J (m, nv), lower (m,), upper (m,), equality (m,) bool, offsets (L+1,)):
-    level k owns rows ``offsets[k]:offsets[k+1]``, in the order of its LevelRows.
-    """
-
-    def __init__(self, names: list[str], starts: list[int], flat: list[TaskRows], nv: int,
-                 packed):
-        self._names, self._starts, self._flat, self.nv = names, starts, flat, nv
-        self.packed = packed
-        self._levels: list[LevelRows | None] = [None] * len(names)
-
-    def __len__(self) -> int:
-        return len(self._names)
-
-    def __getitem__(self, k):
-        if isinstance(k, slice):
-            return [self[i] for i in range(*k.indices(len(self)))]
-        level = self._levels[k]
-        if level is None:
-            parts = self._flat[self._starts[k]:self._starts[k + 1]]
-            level = self._levels[k] = _stack_rows(self._names[k], parts, self.nv)
-        return level
-
-
-def packed(levels) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(J, lower, upper, equality, offsets) of :class:`StackRows` or a list of LevelRows
-    (C-contiguous float64 / bool / int64: the layouts the compiled kernels take)."""
-    if isinstance(levels, StackRows):
-        return levels.packed
-    offsets = np.zeros(len(levels) + 1, dtype=np.int64)
-    np.cumsum([lv.J.shape[0] for lv in levels], out=offsets[1:])
-    return (np.ascontiguousarray(np.concatenate([lv.J for lv in levels]), dtype=np.float64),
-            np.ascontiguousarray(np.concatenate([lv.lower for lv in levels]),
-                                 dtype=np.float64),
-            np.ascontiguousarray(np.concatenate([lv.upper for lv in levels]),
-                                 dtype=np.float64),
-            np.concatenate([lv.equality for lv in levels]).astype(np.bool_, copy=False),
-            offsets)
+        problem = "desired rate is not finite (or lower != upper on an equality row)"
+    return TaskError(f"task {task.name!r}: row {i}: {problem}")
 
 
 class Stack:
     """Priority levels of tasks (thesis eq. 3.5: level 0 has the highest priority).
 
-    ``levels`` is a sequence whose items are a :class:`~usm_qp.tasks.Task` or a list of
-    tasks of equal priority. Task names must be unique within the stack.
+    ``levels`` is a sequence whose items are a :class:`~usm_qp.tasks.Task` or a
+    sequence of tasks of equal priority. Task names must be unique within the stack.
     """
 
     def __init__(self, levels: Sequence[Task | Sequence[Task]]):
         if isinstance(levels, Task):
             levels = [levels]
-        self.levels: list[tuple[Task, ...]] = []
-        names: set[str] = set()
-        for i, level in enumerate(levels):
-            tasks = (level,) if isinstance(level, Task) else tuple(level)
-            if not tasks:
-                raise TaskError(f"stack level {i} is empty")
-            for task in tasks:
-                if not isinstance(task, Task):
-                    raise TaskError(f"stack level {i}: {task!r} is not a Task")
-                if task.name in names:
-                    raise TaskError(f"stack: two tasks are named {task.name!r}")
-                names.add(task.name)
-            self.levels.append(tasks)
+        if not isinstance(levels, Sequence) or isinstance(levels, str | bytes):
+            raise TaskError(f"Stack: levels must be a list of tasks or of lists of tasks, "
+                            f"got {levels!r}")
+        self.levels: list[tuple[Task, ...]] = [_level(i, lv) for i, lv in enumerate(levels)]
         if not self.levels:
             raise TaskError("a stack needs at least one level")
-        self._names = self.level_names()
-        self._tasks = [task for level in self.levels for task in level]
-        self._starts = [0]  # level k's tasks are _tasks[_starts[k]:_starts[k + 1]]
+        self._tasks = tuple(task for level in self.levels for task in level)
+        names = [task.name for task in self._tasks]
+        for name in names:
+            if names.count(name) > 1:
+                raise TaskError(f"stack: two tasks are named {name!r}")
+        self._names = tuple(self.level_names())
+        starts = [0]  # level k's tasks are _tasks[starts[k]:starts[k + 1]]
         for level in self.levels:
-            self._starts.append(self._starts[-1] + len(level))
-        self._layouts: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+            starts.append(starts[-1] + len(level))
+        self._starts = tuple(starts)
+        self._equality = [task.kind is TaskKind.EQUALITY for task in self._tasks]
+        self._need_state = [task.name for task in self._tasks if task.needs_state]
+        self._layout: tuple = ((), None)  # last tick's (rows per task, (equality, offsets)):
+        # reused while every task returns as many rows as then
 
     def __len__(self) -> int:
         return len(self.levels)
@@ -229,51 +179,96 @@ class Stack:
         """One name per level: its task names joined by '+'."""
         return ["+".join(t.name for t in lv) for lv in self.levels]
 
-    def evaluate(self, state=None, nv: int | None = None) -> StackRows:
-        """Each level's rows at ``state`` (a KinematicState; None for raw tasks).
+    def evaluate(self, state: KinematicState | None, nv: int | None = None) -> StackRows:
+        """Every task's rows at ``state``, stacked (:class:`StackRows`).
 
-        ``nv`` (the size of zeta) comes from ``state.robot.nv``, else from ``nv``, else
-        from the tasks' Jacobians, which must all agree.
+        ``state`` is the tick's KinematicState, or None when every task is a raw linear
+        one. ``nv`` (the size of zeta) comes from ``state.robot.nv``, else from ``nv``,
+        else from the tasks' Jacobians, which must all agree.
         """
-        flat = [task.rows(state) for task in self._tasks]
-        if state is not None:
-            nv = state.robot.nv
-        elif nv is None:
+        self._check_state(state)
+        flat = tuple([task.rows(state) for task in self._tasks])
+        nv = state.robot.nv if state is not None else self._width(flat, nv)
+        counts = tuple([len(r.lower) for r in flat])
+        if counts != self._layout[0]:  # new row counts: check the kinds, new layout
+            self._check_kinds(flat)
+            self._layout = (counts, self._new_layout(counts))
+        equality, offsets = self._layout[1]
+        try:
+            J = np.concatenate([r.J for r in flat], dtype=np.float64)
+            bounds = np.concatenate([r.lower for r in flat] + [r.upper for r in flat],
+                                    dtype=np.float64)
+        except ValueError:  # a task's J of another width (its bounds are checked already)
+            raise self._width_error(flat, nv) from None
+        if J.shape[1] != nv:
+            raise self._width_error(flat, nv)
+        m = J.shape[0]
+        rows = StackRows(self._names, flat, self._starts, J, bounds[:m], bounds[m:],
+                         equality, offsets)
+        bad = _first_bad_row(J, rows.lower, rows.upper, equality)
+        if bad >= 0:
+            raise _row_error(rows, bad)
+        return rows
+
+    def _check_kinds(self, flat: tuple[TaskRows, ...]) -> None:
+        """Every task returned rows of its own kind (the equality flags come from the
+        tasks' kinds; checked whenever the row counts change)."""
+        for task, r in zip(self._tasks, flat, strict=True):
+            if r.kind is not task.kind:
+                raise TaskError(f"task {task.name!r} is {task.kind} but returned "
+                                f"{r.kind} rows")
+
+    def _check_state(self, state) -> None:
+        """A KinematicState, or None when no task reads one."""
+        if state is None:
+            if self._need_state:
+                names = ", ".join(map(repr, self._need_state))
+                raise TaskError(f"stack: task {names} needs a KinematicState "
+                                "(evaluate(robot.state(q)))")
+        elif not isinstance(state, KinematicState):
+            raise StateError(f"stack: state must be a KinematicState (robot.state(q)) or "
+                             f"None, got {type(state).__name__}")
+
+    @staticmethod
+    def _width(flat: tuple[TaskRows, ...], nv) -> int:
+        """nv of a stack evaluated without a state: the argument, else the Jacobians'."""
+        if nv is None:
             widths = {r.J.shape[1] for r in flat}
             if len(widths) != 1:
-                raise TaskError(f"stack: task Jacobians have different widths {sorted(widths)}")
-            nv = widths.pop()
-        key = tuple([(r.J.shape, r.kind) for r in flat])
-        layout = self._layouts.get(key)
-        if layout is None:
-            layout = self._layout(flat, nv, key)
-        if len(flat) == 1:
-            r = flat[0]
-            J, lower, upper = (np.array(r.J, dtype=np.float64, order="C"),  # writable
-                               np.array(r.lower, dtype=np.float64),
-                               np.array(r.upper, dtype=np.float64))
-        else:  # TaskRows hold float64 arrays: the concatenations are C-contiguous float64
-            J = np.concatenate([r.J for r in flat])
-            bounds = np.concatenate([r.lower for r in flat] + [r.upper for r in flat])
-            m = J.shape[0]
-            lower, upper = bounds[:m], bounds[m:]
-        return StackRows(self._names, self._starts, flat, nv, (J, lower, upper, *layout))
+                raise TaskError(f"stack: task Jacobians have different widths "
+                                f"{sorted(widths)}")
+            return widths.pop()
+        if not isinstance(nv, int | np.integer) or isinstance(nv, bool) or nv < 1:
+            raise TaskError(f"stack: nv must be a positive integer, got {nv!r}")
+        return int(nv)
 
-    def _layout(self, flat, nv: int, key) -> tuple[np.ndarray, np.ndarray]:
-        """(equality, offsets) of one shape of the stack's rows, checked and cached.
+    def _new_layout(self, counts: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """(equality, offsets) for tasks with these row counts."""
+        equality = np.repeat(np.array(self._equality, dtype=np.bool_), counts)
+        starts = self._starts
+        per_level = [sum(counts[starts[k]:starts[k + 1]]) for k in range(len(self.levels))]
+        offsets = np.zeros(len(self.levels) + 1, dtype=np.int64)
+        np.cumsum(per_level, out=offsets[1:])
+        return equality, offsets
 
-        Every array a kernel reads stays writable: numba compiles read-only arrays as
-        another type (a second compilation)."""
+    def _width_error(self, flat: tuple[TaskRows, ...], nv: int) -> TaskError:
         for r in flat:
             if r.J.shape[1] != nv:
-                raise TaskError(f"task {r.name!r}: J has {r.J.shape[1]} columns, "
-                                f"expected nv = {nv}")
-        equality = np.array([r.kind is TaskKind.EQUALITY for r in flat for _ in
-                             range(r.J.shape[0])], dtype=np.bool_)
-        offsets = np.zeros(len(self._starts), dtype=np.int64)
-        np.cumsum([sum(r.J.shape[0] for r in flat[a:b]) for a, b in
-                   zip(self._starts, self._starts[1:], strict=False)], out=offsets[1:])
-        if len(self._layouts) >= 64:  # tasks that switch rows on and off: keep it bounded
-            self._layouts.clear()
-        self._layouts[key] = (equality, offsets)
-        return equality, offsets
+                return TaskError(f"task {r.name!r}: J has {r.J.shape[1]} columns, "
+                                 f"expected nv = {nv}")
+        return TaskError(f"stack: rows of width {nv} expected")  # pragma: no cover
+
+
+def _level(i: int, level) -> tuple[Task, ...]:
+    """Level i as a tuple of tasks (one task, or a non-empty sequence of them)."""
+    if isinstance(level, Task):
+        return (level,)
+    if not isinstance(level, Sequence) or isinstance(level, str | bytes):
+        raise TaskError(f"stack level {i}: {level!r} is not a Task")
+    tasks = tuple(level)
+    if not tasks:
+        raise TaskError(f"stack level {i} is empty")
+    for task in tasks:
+        if not isinstance(task, Task):
+            raise TaskError(f"stack level {i}: {task!r} is not a Task")
+    return tasks

@@ -17,6 +17,7 @@ NORMAL_MIN2 = 0.25  # a Coal normal with |n|^2 below this (or NaN) is degenerate
 UP = (0.0, 0.0, 1.0)  # last resort for a degenerate normal (world +z)
 COLUMNS = 12  # F columns before the Jacobian row (see gather)
 SLACK = 1e-6  # what the broad phase's bounds give away for rounding: SLACK (1 m + lengths)
+CROSSING = 1e-9  # [m] capsule axes closer than this meet: their normal is undefined
 
 
 @jit
@@ -232,5 +233,84 @@ def gather(results, pairs, lower, count, epa, below, owner, centre, J, support):
             F[j, 9 + c] = F[j, 3 + c] - d * F[j, 6 + c]
         _jacobian_row(F[j, 3], F[j, 4], F[j, 5], F[j, 6], F[j, 7], F[j, 8], J, support,
                       collider, F, j, COLUMNS)
+        j += 1
+    return F
+
+
+@jit
+def _pair_normal(F, j, placements, a, b, crossing):
+    """In place: the normal F[j, 6:9] of the module pair (a, b) where the capsule axes
+    meet (``crossing``: d = -(r_a + r_b), where Coal's normal is 0 or an arbitrary unit
+    vector) or where it is degenerate becomes the axes' common normal turned towards
+    a's centre, else the direction from b's centre to a's, else UP."""
+    if not crossing and F[j, 6] ** 2 + F[j, 7] ** 2 + F[j, 8] ** 2 > NORMAL_MIN2:
+        return
+    ua, ub = placements[a, 6:9], placements[b, 6:9]  # the capsules' axes (local z)
+    w0 = placements[a, 9] - placements[b, 9]  # centre b -> centre a
+    w1 = placements[a, 10] - placements[b, 10]
+    w2 = placements[a, 11] - placements[b, 11]
+    n0, n1, n2 = ua[1] * ub[2] - ua[2] * ub[1], ua[2] * ub[0] - ua[0] * ub[2], \
+        ua[0] * ub[1] - ua[1] * ub[0]
+    norm = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    if norm > 1e-9:
+        if n0 * w0 + n1 * w1 + n2 * w2 < 0.0:
+            norm = -norm
+    else:
+        n0, n1, n2 = w0, w1, w2
+        norm = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        if norm <= 1e-12:
+            n0, n1, n2, norm = UP[0], UP[1], UP[2], 1.0
+    F[j, 6], F[j, 7], F[j, 8] = n0 / norm, n1 / norm, n2 / norm
+
+
+@jit
+def self_gather(results, first, second, below, J, support, placements, radius):
+    """The rows of a self-collision step from Coal's results of the module pairs.
+
+    ``results[k]`` = [signed distance, Coal normal (first -> second), witness point on
+    the first module] of pair k = (``first[k]``, ``second[k]``) (module indices; rows of
+    ``support``, ``placements`` and ``radius``, the capsule radii). Keeps the pairs with
+    d < ``below``, the normal repaired where the axes meet (:func:`_pair_normal`); F (n,
+    12 + nv): [first, second, d, point on first (3), unit normal second -> first (3),
+    point on second = point on first - d n (3), Jacobian row (nv)]. The row is
+    n^T (J_p,first(p_first) - J_p,second(p_second)) on the columns that move only one of
+    the two; on the columns both share it is n^T (w x (p_first - p_second)) = 0 exactly
+    (p_first - p_second = d n), so it is written as 0.
+    """
+    nv = J.shape[1]
+    n = 0
+    for k in range(results.shape[0]):
+        if results[k, 0] < below:
+            n += 1
+    F = np.empty((n, COLUMNS + nv))
+    j = 0
+    for k in range(results.shape[0]):
+        d = results[k, 0]
+        if not d < below:
+            continue
+        a, b = first[k], second[k]
+        F[j, 0], F[j, 1], F[j, 2] = a, b, d
+        for c in range(3):
+            F[j, 3 + c] = results[k, 4 + c]
+            F[j, 6 + c] = -results[k, 1 + c]
+        crossing = d <= CROSSING - radius[a] - radius[b]
+        _pair_normal(F, j, placements, a, b, crossing)
+        for c in range(3):
+            F[j, 9 + c] = F[j, 3 + c] - d * F[j, 6 + c]
+        nx, ny, nz = F[j, 6], F[j, 7], F[j, 8]
+        pa0, pa1, pa2 = F[j, 3], F[j, 4], F[j, 5]
+        pb0, pb1, pb2 = F[j, 9], F[j, 10], F[j, 11]
+        wa0, wa1, wa2 = pa1 * nz - pa2 * ny, pa2 * nx - pa0 * nz, pa0 * ny - pa1 * nx
+        wb0, wb1, wb2 = pb1 * nz - pb2 * ny, pb2 * nx - pb0 * nz, pb0 * ny - pb1 * nx
+        for c in range(nv):
+            sa, sb = support[a, c] != 0.0, support[b, c] != 0.0
+            v = 0.0
+            if sa != sb:
+                lin = nx * J[0, c] + ny * J[1, c] + nz * J[2, c]
+                if sa:
+                    v = lin + wa0 * J[3, c] + wa1 * J[4, c] + wa2 * J[5, c]
+                else:
+                    v = -(lin + wb0 * J[3, c] + wb1 * J[4, c] + wb2 * J[5, c])
+            F[j, COLUMNS + c] = v
         j += 1
     return F

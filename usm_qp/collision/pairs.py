@@ -75,6 +75,43 @@ def _struct_rows(views: list[np.ndarray], offset: int, width: int) -> np.ndarray
     return rows
 
 
+def result_map(model: pin.GeometryModel, data: pin.GeometryData, robot) -> np.ndarray | None:
+    """A live read-only (pairs, 7) map [min_distance, Coal normal, nearest point 1] of
+    ``data``'s distance results, or None (no pairs, or a layout that does not check).
+
+    The layout is checked on a scratch GeometryData (so that ``data``'s results are
+    untouched): after a query of every pair at the placements of a fresh ``robot.model``
+    data (every joint frame at the origin), the scratch map must equal Coal's accessors
+    bit for bit.
+    """
+    if not len(model.collisionPairs):
+        return None
+    scratch = pin.GeometryData(model)
+    scratch.setActiveCollisionPairs(model, np.ones((model.ngeoms, model.ngeoms), bool), True)
+    pin.updateGeometryPlacements(robot.model, robot.model.createData(), model, scratch)
+    pin.computeDistances(model, scratch)
+    results = list(scratch.distanceResults)
+    check = _struct_rows([r.normal for r in results], -1, 7)
+    expected = np.array([[r.min_distance, *r.normal, *r.getNearestPoint1()]
+                         for r in results])
+    if check is None or not np.array_equal(check, expected):
+        return None
+    return _struct_rows([r.normal for r in data.distanceResults], -1, 7)
+
+
+def placement_map(data: pin.GeometryData, count: int) -> np.ndarray | None:
+    """A live read-only (count, 12) map [R (column-major), t] of the first ``count``
+    world placements ``data.oMg`` (as ``updateGeometryPlacements`` last wrote them), or
+    None when the layout does not equal the accessors value by value."""
+    if count == 0:
+        return None
+    placements = list(data.oMg)[:count]
+    rows = _struct_rows([M.rotation for M in placements], 0, 12)
+    expected = np.array([np.concatenate([M.rotation.ravel(order="F"), M.translation])
+                         for M in placements])
+    return rows if rows is not None and np.array_equal(rows, expected) else None
+
+
 class PairWorkspace:
     """Colliders 0..k-1 and obstacle geoms k..k+G-1; pair p = i * G + g (model + data)."""
 
@@ -100,12 +137,8 @@ class PairWorkspace:
         self._oMg = self.data.oMg.tolist()  # live references (see module docstring)
         robot = colliders.robot  # placements at the model's default data, to check the map
         pin.updateGeometryPlacements(robot.model, robot.model.createData(), model, self.data)
-        # live (k, 12) map [R column-major, t] of the colliders' placements, if it is exact
-        placements = _struct_rows([M.rotation for M in self._oMg[:k]], 0, 12)
-        self._placement_map = placements if placements is not None and np.array_equal(
-            placements, self._placement_rows()) else None
+        self._placement_map = placement_map(self.data, k)  # the colliders' placements
         self.results = list(self.data.distanceResults)  # live references too
-        self._normals = [r.normal for r in self.results]  # views, refreshed in place
         self._geom_tf = [coal.Transform3s(g.placement.rotation, g.placement.translation)
                          for g in geoms]
         # Coal 3.0.3's sphere-cylinder routine gives a point inside a cylinder only its
@@ -141,24 +174,8 @@ class PairWorkspace:
         self._rows = self._map_results()
 
     def _map_results(self) -> np.ndarray | None:
-        """The (pairs, 7) map [min_distance, normal, nearest point 1] of every result.
-
-        The layout is checked on a scratch GeometryData (so that this workspace's results
-        are untouched): after a query of every pair, its map
-        must equal Coal's accessors bit for bit. None if it does not (or no map exists).
-        """
-        scratch = pin.GeometryData(self.model)
-        scratch.setActiveCollisionPairs(self.model, np.ones_like(self._mask), True)
-        robot = self.colliders.robot
-        pin.updateGeometryPlacements(robot.model, robot.model.createData(), self.model, scratch)
-        pin.computeDistances(self.model, scratch)
-        results = list(scratch.distanceResults)
-        check = _struct_rows([r.normal for r in results], -1, 7)
-        expected = np.array([[r.min_distance, *r.normal, *r.getNearestPoint1()]
-                             for r in results])
-        if check is None or not np.array_equal(check, expected):
-            return None
-        return _struct_rows(self._normals, -1, 7)
+        """The (pairs, 7) map [min_distance, normal, nearest point 1] of every result."""
+        return result_map(self.model, self.data, self.colliders.robot)
 
     def update(self, state) -> None:
         """World placements of the colliders at ``state`` (one C++ call)."""

@@ -1,8 +1,9 @@
 """The robot's collision geometry: CAP points (thesis 4.2.1) and module capsules.
 
-Each collider is a Coal shape rigidly attached to a Pinocchio joint. CAPs (the sites
-``cap_*``, thesis fig. 5.9) are spheres of radius 0 (points); modules take the MJCF
-cylinders' radius and half-length (``robot.geometry``) and MuJoCo's compiled orientation,
+Each collider is a Coal shape rigidly attached to a Pinocchio joint. CAPs (the robot's
+``cap_names``: the roles cap_e, cap_b, cap_r, thesis fig. 5.9) are spheres of radius 0
+(points); modules take the MJCF cylinders' (or capsules') radius and half-length
+(``robot.geometry``) and MuJoCo's compiled orientation,
 by default swept into capsules of the same radius and half-length (strictly convex, so
 witness points move smoothly; they cover the cylinder). Placements come from one
 ``pin.updateGeometryPlacements`` call per tick.
@@ -19,9 +20,9 @@ import numpy as np
 import pinocchio as pin
 
 from usm_qp.errors import ModelError
+from usm_qp.kinematics import Robot
 
 ModuleShape = Literal["capsule", "cylinder"]
-CAP_PREFIX = "cap_"
 
 
 def _module_placement(mj: mujoco.MjModel, src: pin.GeometryObject) -> pin.SE3:
@@ -52,7 +53,7 @@ class RobotColliders:
     local z, radius] [m] is a capsule containing it (both for the broad phase; a CAP is
     [0, 0], a module capsule itself, a module cylinder its swept capsule);
     ``support_mask[i]`` marks the columns of zeta that move it (the joints from the base
-    to its body).
+    to its body). The first ``n_caps`` colliders are the CAPs, the rest the modules.
     """
 
     robot: object  # usm_qp.Robot
@@ -62,24 +63,32 @@ class RobotColliders:
     capsule: np.ndarray  # (k, 2) [half-length, radius] [m]
     support_mask: np.ndarray  # (k, nv) float 0/1
     index: dict
+    n_caps: int = 0
+
+    @property
+    def module_names(self) -> tuple[str, ...]:
+        """The module colliders' names (after the CAPs), in ``robot.modules`` order."""
+        return self.names[self.n_caps:]
 
     @classmethod
     def from_robot(cls, robot, module_shape: ModuleShape = "capsule") -> RobotColliders:
-        """CAP points (sites ``cap_*``) and one capsule or cylinder per module."""
+        """CAP points (``robot.cap_names``) and one capsule or cylinder per module."""
         if module_shape not in ("capsule", "cylinder"):
             raise ModelError(f"module_shape must be 'capsule' or 'cylinder', not {module_shape!r}")
+        if not isinstance(robot, Robot):
+            raise ModelError(f"RobotColliders: robot must be a usm_qp.Robot, got "
+                             f"{type(robot).__name__}")
         model = robot.model
         gm = pin.GeometryModel()
         names, radii, capsules = [], [], []
-        for name in robot.frame_names:
-            if name.startswith(CAP_PREFIX):
-                frame = model.frames[robot.frame_id(name)]
-                obj = pin.GeometryObject(name, frame.parentJoint, frame.placement,
-                                         coal.Sphere(0.0))
-                gm.addGeometryObject(obj)
-                names.append(name)
-                radii.append(0.0)
-                capsules.append((0.0, 0.0))
+        for name in robot.cap_names:
+            frame = model.frames[robot.frame_id(name)]
+            gm.addGeometryObject(pin.GeometryObject(name, frame.parentJoint, frame.placement,
+                                                    coal.Sphere(0.0)))
+            names.append(name)
+            radii.append(0.0)
+            capsules.append((0.0, 0.0))
+        n_caps = len(names)
         by_name = {o.name: o for o in robot.geometry.geometryObjects}
         mj = mujoco.MjModel.from_xml_path(str(robot.path))
         for module in robot.modules:
@@ -92,7 +101,7 @@ class RobotColliders:
             radii.append(float(np.hypot(r, h)) if module_shape == "cylinder" else r + h)
             capsules.append((h, r))
         if not names:
-            raise ModelError(f"{robot.path}: no CAP sites (cap_*) and no module geoms")
+            raise ModelError(f"{robot.path}: no CAP sites and no module geoms")
         mask = np.zeros((len(names), robot.nv))
         for i, obj in enumerate(gm.geometryObjects):
             for j in model.supports[obj.parentJoint]:
@@ -100,7 +109,7 @@ class RobotColliders:
                     jm = model.joints[j]
                     mask[i, jm.idx_v : jm.idx_v + jm.nv] = 1.0
         return cls(robot, tuple(names), gm, np.array(radii), np.array(capsules), mask,
-                   {n: i for i, n in enumerate(names)})
+                   {n: i for i, n in enumerate(names)}, n_caps)
 
     def create_data(self) -> pin.GeometryData:
         """A fresh workspace for the placements (model apart from data)."""

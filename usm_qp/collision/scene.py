@@ -1,4 +1,4 @@
-"""Obstacles read from a scene MJCF as Coal shapes (SPEC section 6, thesis 4.2).
+"""Obstacles read from a scene MJCF as Coal shapes (thesis 4.2; docs/collision.md).
 
 MuJoCo compiles the scene (defaults, classes, ``fromto``, Euler angles, includes and mesh
 hulls are all MuJoCo's business); this module only picks out the obstacles and hands

@@ -1,4 +1,4 @@
-"""Signed distances between the robot and the obstacles, and their Jacobians (SPEC 6).
+"""Signed distances between the robot and the obstacles, and their Jacobians (thesis 4.2.1).
 
 Sign conventions (docs/collision.md):
 
@@ -18,135 +18,31 @@ then to world +z; the obstacle witness point is then ``point_robot - d n``. Neve
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import coal
 import numpy as np
 
+from usm_qp.checks import as_float, as_matrix, as_vector
 from usm_qp.collision import kernels
+from usm_qp.collision.distances import Distance, Distances, check_influence
 from usm_qp.collision.pairs import PairWorkspace
 from usm_qp.collision.robot_geometry import ModuleShape, RobotColliders
 from usm_qp.collision.scene import Obstacle, load_obstacles
-from usm_qp.errors import ModelError
+from usm_qp.errors import ModelError, StateError
+from usm_qp.kinematics import KinematicState, Robot
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from usm_qp.kinematics import KinematicState, Robot
 
-@dataclass(frozen=True)
-class Distance:
-    """One robot geometry against one obstacle (signed, with witness points; SPEC 6)."""
-
-    geometry: str  # robot collider: CAP site or module name
-    obstacle: str
-    distance: float  # [m], negative when penetrating
-    point_robot: np.ndarray  # (3,) world [m]
-    point_obstacle: np.ndarray  # (3,) world [m]
-    normal: np.ndarray  # (3,) unit, obstacle -> robot
-    J: np.ndarray | None = None  # (nv,) d_dot = J zeta at the state it was computed at
-
-
-def _influence(value) -> float:
-    """The influence distance d_i [m] as a float; ModelError unless positive (inf allowed)."""
-    try:
-        d = float(value)
-    except (TypeError, ValueError):
-        raise ModelError(f"influence distance must be a number, got {value!r}") from None
-    if not d > 0.0:  # NaN fails too
-        raise ModelError(f"influence distance must be positive, got {value!r}")
-    return d
-
-
-def _named(names: list[str], index: np.ndarray) -> tuple[str, ...]:
-    return tuple([names[i] for i in index.tolist()])
-
-
-class Distances:
-    """Every (robot geometry, obstacle) pair closer than the influence distance.
-
-    Row i: ``geometries[i]`` against ``obstacles[i]``; ``J[i]`` is the distance Jacobian
-    row n_i^T J_p(point_robot_i) (nv,), so ``d_dot = J zeta``. All fields are views of
-    one array ``F`` (k, 12 + nv) = [collider, obstacle, d, point_robot, normal,
-    point_obstacle, J] as the compiled gather writes it; the collider and obstacle indices
-    (``collider_index``, ``obstacle_index``) and name tuples are built when first read (a
-    control loop reads only ``distance`` and ``J``).
-    """
-
-    __slots__ = ("F", "_names", "_index", "_geometries", "_obstacles")
-
-    def __init__(self, F: np.ndarray, names: tuple[list[str], list[str]]):
-        self.F = F
-        self._names = names  # (collider names, obstacle names) of the world
-        self._index = self._geometries = self._obstacles = None
-
-    @property
-    def distance(self) -> np.ndarray:
-        """(k,) signed distances [m], negative when penetrating."""
-        return self.F[:, 2]
-
-    @property
-    def point_robot(self) -> np.ndarray:
-        """(k, 3) robot witness points, world [m]."""
-        return self.F[:, 3:6]
-
-    @property
-    def normal(self) -> np.ndarray:
-        """(k, 3) unit normals, obstacle -> robot."""
-        return self.F[:, 6:9]
-
-    @property
-    def point_obstacle(self) -> np.ndarray:
-        """(k, 3) obstacle witness points, world [m] (point_robot - d normal)."""
-        return self.F[:, 9:12]
-
-    @property
-    def J(self) -> np.ndarray:
-        """(k, nv) distance Jacobian rows, d_dot = J zeta."""
-        return self.F[:, kernels.COLUMNS:]
-
-    def _indices(self) -> np.ndarray:
-        if self._index is None:
-            self._index = self.F[:, :2].astype(np.intp)
-        return self._index
-
-    @property
-    def collider_index(self) -> np.ndarray:
-        """(k,) index of each row's robot collider (``World.colliders(robot).names``)."""
-        return self._indices()[:, 0]
-
-    @property
-    def obstacle_index(self) -> np.ndarray:
-        """(k,) index of each row's obstacle (``World.obstacles``)."""
-        return self._indices()[:, 1]
-
-    @property
-    def geometries(self) -> tuple[str, ...]:
-        """Robot collider (CAP site or module name) of each row."""
-        if self._geometries is None:
-            self._geometries = _named(self._names[0], self.collider_index)
-        return self._geometries
-
-    @property
-    def obstacles(self) -> tuple[str, ...]:
-        """Obstacle name of each row."""
-        if self._obstacles is None:
-            self._obstacles = _named(self._names[1], self.obstacle_index)
-        return self._obstacles
-
-    def __len__(self) -> int:
-        return self.F.shape[0]
-
-    def __iter__(self):
-        return (self.item(i) for i in range(len(self)))
-
-    def item(self, i: int) -> Distance:
-        """Row i as a :class:`Distance`."""
-        return Distance(self.geometries[i], self.obstacles[i], float(self.distance[i]),
-                        self.point_robot[i], self.point_obstacle[i], self.normal[i],
-                        self.J[i])
+def _robot(state, what: str) -> Robot:
+    """``state.robot``; a StateError naming the call unless ``state`` is a KinematicState."""
+    if not isinstance(state, KinematicState):
+        raise StateError(f"{what}: state must be a KinematicState (robot.state(q)), got "
+                         f"{type(state).__name__}")
+    return state.robot
 
 
 class World:
@@ -161,8 +57,10 @@ class World:
                  module_shape: ModuleShape = "capsule", tolerance: float = 1e-9):
         if not obstacles:
             raise ModelError(f"{path or 'world'}: no obstacles")
-        if not (np.isfinite(tolerance) and tolerance > 0):
-            raise ModelError(f"tolerance must be positive and finite, got {tolerance!r}")
+        if not all(isinstance(o, Obstacle) for o in obstacles):
+            raise ModelError("World: obstacles must be a list of Obstacle (see "
+                             "load_obstacles), or use World.from_mjcf(path)")
+        tolerance = as_float(tolerance, "World: tolerance", gt=0.0, error=ModelError)
         if module_shape not in ("capsule", "cylinder"):
             raise ModelError(f"module_shape must be 'capsule' or 'cylinder', not {module_shape!r}")
         self.obstacles = list(obstacles)
@@ -191,6 +89,9 @@ class World:
     def colliders(self, robot: Robot) -> RobotColliders:
         """The robot's colliders (built once per robot, with the pair workspace)."""
         if self._robot is not robot:
+            if not isinstance(robot, Robot):
+                raise ModelError(f"World.colliders: robot must be a usm_qp.Robot, got "
+                                 f"{type(robot).__name__}")
             rc = RobotColliders.from_robot(robot, self.module_shape)
             self._pairs = PairWorkspace(rc, self._geoms, self.tolerance)
             self._rc, self._robot = rc, robot
@@ -206,7 +107,7 @@ class World:
         """Signed distance from robot geometry ``name`` to the nearest obstacle (any
         distance: the rows of :meth:`distances` for that geometry, without an influence
         limit, and the nearest of them)."""
-        i = self.colliders(state.robot).collider_index(name)
+        i = self.colliders(_robot(state, "World.distance")).collider_index(name)
         F = self._rows(state, self._one[i], np.inf)
         if not len(F):  # no finite Coal distance (NaN or inf)
             raise ModelError(f"no finite distance from {name!r} to any obstacle")
@@ -226,7 +127,7 @@ class World:
         (``ObstacleGeom.capsule``); one ``pin.computeDistances`` call runs Coal on the
         rest. For an obstacle of several geoms, the row is its nearest geom.
         """
-        influence = _influence(influence)
+        influence = check_influence(influence)
         idx = self._indices(state, names)
         if not len(idx):  # nothing to query
             return Distances(np.zeros((0, kernels.COLUMNS + state.robot.nv)), self._names)
@@ -234,9 +135,12 @@ class World:
 
     def _indices(self, state: KinematicState, names: Sequence[str] | None) -> np.ndarray:
         """Distinct collider indices of ``names`` in their order (all colliders for None)."""
-        rc = self.colliders(state.robot)
+        rc = self.colliders(_robot(state, "World.distances"))
         if names is None:
             return self._all
+        if isinstance(names, str):
+            raise ModelError(f"World.distances: names must be a list of robot geometries, "
+                             f"got the string {names!r}")
         return np.array(list(dict.fromkeys([rc.collider_index(n) for n in names])),
                         dtype=np.int64)
 
@@ -315,7 +219,7 @@ class World:
         """(n, 2) [collider, obstacle geom] indices of the pairs the broad phase of
         :meth:`distances` hands to Coal (every pair closer than ``influence`` among them).
         Geom g is ``[g for o in world.obstacles for g in o.geoms][g]``."""
-        influence = _influence(influence)
+        influence = check_influence(influence)
         idx = self._indices(state, names)
         pairs = self._pairs.pairs[:self._broad_phase(state, idx, influence)]
         return np.column_stack(np.divmod(pairs, len(self._geoms)))
@@ -329,19 +233,26 @@ class World:
         ``v + w x p`` on the body's support:
         n^T (v + w x p) = [n; p x n]^T [v; w].
         """
-        rc = self.colliders(state.robot)
-        if len(collider_idx) == 0:
-            return np.zeros((0, state.robot.nv))
-        points = np.ascontiguousarray(points, dtype=float)
-        normals = np.ascontiguousarray(normals, dtype=float)
+        rc = self.colliders(_robot(state, "World.jacobian_rows"))
+        idx = np.asarray(collider_idx)
+        if idx.size == 0:
+            return np.zeros((0, rc.robot.nv))
+        if idx.ndim != 1 or idx.dtype.kind not in "iu" or idx.min() < 0 \
+                or idx.max() >= len(rc.names):
+            raise StateError(f"World.jacobian_rows: collider_idx must be indices below "
+                             f"{len(rc.names)}, got {collider_idx!r}")
+        shape = (idx.size, 3)
+        points = as_matrix(points, "World.jacobian_rows: points", shape, error=StateError)
+        normals = as_matrix(normals, "World.jacobian_rows: normals", shape, error=StateError)
         return kernels.jacobian_rows(points, normals, state.joint_jacobians,
-                                     rc.support_mask[np.asarray(collider_idx)])
+                                     rc.support_mask[idx.astype(np.intp)])
 
     def point_distance(self, point: np.ndarray) -> tuple[float, str]:
         """Distance [m] from a world point to the nearest obstacle surface (Coal), and that
         obstacle's name; <= 0 when the point is on or inside it. No robot involved."""
+        point = as_vector(point, "World.point_distance: point", 3, error=StateError)
         probe = coal.Sphere(1e-9)
-        where = coal.Transform3s(np.eye(3), np.asarray(point, dtype=float))
+        where = coal.Transform3s(np.eye(3), point)
         request, result = coal.DistanceRequest(), coal.DistanceResult()
         best, name = np.inf, ""
         for obstacle in self.obstacles:
@@ -356,5 +267,9 @@ class World:
 
     def distance_jacobian(self, state: KinematicState, result: Distance) -> np.ndarray:
         """d_dot = n^T J_p(point_robot) zeta as a (nv,) row, for a :class:`Distance`."""
-        i = self.colliders(state.robot).collider_index(result.geometry)
+        if not isinstance(result, Distance):
+            raise StateError(f"World.distance_jacobian: result must be a Distance (from "
+                             f"World.distance), got {type(result).__name__}")
+        i = self.colliders(_robot(state, "World.distance_jacobian")).collider_index(
+            result.geometry)
         return self.jacobian_rows(state, [i], result.point_robot[None], result.normal[None])[0]

@@ -1,14 +1,18 @@
-"""Added mass of the USM modules (SPEC section 2, Schjolberg & Fossen 1994), shared by the
-dynamic controller's M11 and the simulator, so that both use one model.
+"""Added mass of the USM modules (Schjolberg & Fossen 1994), shared by the dynamic
+controller's M11 (thesis eq. 3.6) and the simulator, so that both use one model.
 
-Each module is a cylinder of length l and radius r; its added mass about its centre, in
-module axes (x forward, y starboard, z down), is diagonal:
+Each module is a cylinder of length l and radius r with displaced volume V; its added
+mass about its centre, in module axes (x forward, y starboard, z down), is diagonal:
 
-    M_A,i = diag(0.1 m_i, rho pi r^2 l, rho pi r^2 l, 0, rho pi r^2 l^3 / 12, rho pi r^2 l^3 / 12)
+    M_A,i = diag(k rho V, rho pi r^2 l, rho pi r^2 l, 0, rho pi r^2 l^3 / 12, rho pi r^2 l^3 / 12)
 
 (strip theory for a slender cylinder: the 2D cross-flow added mass rho pi r^2 per unit
 length, integrated for translation and, weighted by x^2, for pitch and yaw; the axial
-term 0.1 m is the usual engineering estimate; roll has none for a circular section).
+term is a fraction k = ``axial_added_mass`` of the displaced water, 0.1 by the usual
+engineering estimate, which is 0.1 m for a neutrally buoyant module; roll has none for a
+circular section). :class:`AddedMassParams` holds rho and k; the simulator's
+:class:`~usm_qp.simulation.hydrodynamics.HydroParams` extends it, so one parameter
+object configures both.
 """
 
 from __future__ import annotations
@@ -18,21 +22,36 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from usm_qp.errors import ControlError
 from usm_qp.kinematics.robot import Module, Robot
+from usm_qp.params import F, Params
 
 RHO_WATER = 1026.0  # [kg/m^3]
+AXIAL_ADDED_MASS = 0.1  # [-] surge added mass per displaced water mass
 
 
-def module_added_mass(module: Module, rho: float = RHO_WATER) -> np.ndarray:
+class AddedMassParams(Params):
+    """Water density and the axial added-mass fraction of the module model above."""
+
+    error = ControlError
+
+    rho: float = F(RHO_WATER, "water density [kg/m^3] (sea water)", gt=0.0)
+    axial_added_mass: float = F(AXIAL_ADDED_MASS, "surge added mass of a module as a "
+                                "fraction of its displaced water rho V [-]", ge=0.0, le=1.0)
+
+
+def module_added_mass(module: Module, params: AddedMassParams | None = None) -> np.ndarray:
     """Diagonal of M_A,i [kg, kg, kg, kg m^2, kg m^2, kg m^2] about the module centre."""
-    cross = rho * np.pi * module.radius**2 * module.length
+    p = params or AddedMassParams()
+    cross = p.rho * np.pi * module.radius**2 * module.length
     rot = cross * module.length**2 / 12.0
-    return np.array([0.1 * module.mass, cross, cross, 0.0, rot, rot])
+    return np.array([p.axial_added_mass * (p.rho * module.volume), cross, cross, 0.0, rot, rot])
 
 
-def added_mass_table(modules: Sequence[Module], rho: float = RHO_WATER) -> np.ndarray:
+def added_mass_table(modules: Sequence[Module],
+                     params: AddedMassParams | None = None) -> np.ndarray:
     """(n_modules, 6) diagonals of every module's added mass, in module order."""
-    return np.array([module_added_mass(m, rho) for m in modules])
+    return np.array([module_added_mass(m, params) for m in modules])
 
 
 class BaseInertia:
@@ -40,20 +59,22 @@ class BaseInertia:
 
     The added mass of each module splits into a rigid-body part, the cross-flow mass
     m_c = rho pi r^2 l at the centre with inertia diag(0, I_r, I_r), and an axial
-    correction c = 0.1 m - m_c along the module axis. The rigid part goes into a copy of
+    correction c = k rho V - m_c along the module axis. The rigid part goes into a copy of
     the Pinocchio model, so one CRBA gives M_dry + M_rigid; the correction adds
     sum_i c_i j_i^T j_i with j_i = x_i^T J_c,i (the axial row of the module-centre
     Jacobian). The simulator uses the same split (:mod:`usm_qp.simulation.simulator`).
     """
 
-    def __init__(self, robot: Robot, rho: float = RHO_WATER):
+    def __init__(self, robot: Robot, params: AddedMassParams | None = None):
         self.robot = robot
-        self.table = added_mass_table(robot.modules, rho)
+        self.params = params or AddedMassParams()
+        self.table = added_mass_table(robot.modules, self.params)
         self.model = pin.Model(robot.model)  # our own copy with augmented inertias
         self.joint_ids = []
         self.levers = []
         for module, diag in zip(robot.modules, self.table, strict=True):
-            jid = robot.model.frames[robot.model.getFrameId(module.joint_frame)].parentJoint
+            frame = robot.model.getFrameId(module.body, pin.FrameType.BODY)
+            jid = robot.model.frames[frame].parentJoint
             dry = robot.model.inertias[jid]
             rigid = pin.Inertia(diag[1], dry.lever, np.diag([0.0, diag[4], diag[5]]))
             self.model.inertias[jid] = dry + rigid

@@ -1,10 +1,10 @@
 """Thrust allocation: thruster forces u from a commanded base wrench tau_c = T(q) u.
 
-Two methods (SPEC section 7):
+Two methods (thesis sec. 3.2 and beyond it):
 
 * ``"pinv"``: the thesis' damped pseudoinverse u = T^T (T T^T + lambda^2 I)^-1 tau_c
-  (eq. 3.13), then clipped to |u| <= u_max;
-* ``"qp"``: the saturated QP min ||W (T u - tau_c)||^2 s.t. max(-u_max, u_prev - du) <= u
+  (eq. 3.13), then clipped to each thruster's limits u_min,j <= u_j <= u_max,j;
+* ``"qp"``: the saturated QP min ||W (T u - tau_c)||^2 s.t. max(u_min, u_prev - du) <= u
   <= min(u_max, u_prev + du), solved lexicographically (stage 1: least wrench error;
   stage 2: least effort ||u||^2 keeping stage 1's wrench), so a demand that the bounds
   allow is reproduced exactly and the error is never larger than pinv + clip's (clipped
@@ -23,8 +23,15 @@ force directions, [m] for moment ones): demand components along left singular
 directions of T whose singular value is below it are dropped before the QP (and show in
 the reported wrench error). The default 0 keeps the allocation exact.
 
+Limits are per thruster, possibly asymmetric (an MJCF ``ctrlrange="-25 50"``):
+:meth:`ThrustAllocator.from_params` takes them from ``robot.thrust_limits`` unless the
+parameters override them. The factorisations of T (its damped inverses and SVD) are kept
+while the same T comes back (compared by value), so a controller that reuses T(q)
+between ticks pays for them once.
+
 Faults (docs/reliability.md). A QP stage that the back-end fails (QPSolveError) degrades
-to pinv + clip, recorded in ``AllocationResult.fallback`` and ``fallbacks``. A failed
+to pinv + clip, recorded in ``AllocationResult.fallback`` and in
+:meth:`ThrustAllocator.diagnostics`. A failed
 thruster (:meth:`ThrustAllocator.fail_thruster`) is removed from T(q): the healthy
 columns T_h get the demand minus the known wrench of the stuck ones, tau_c - T_s u_s
 (mode "zero": u_s = 0), so a demand that T_h can meet is met exactly, and the failed
@@ -33,19 +40,26 @@ thrusters are never commanded (their entry of u is the force they give: 0 or u_s
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
+from pydantic import PositiveFloat, model_validator
 
-from usm_qp import solvers
-from usm_qp.errors import ConfigError
-from usm_qp.solvers import QPSolveError, get_backend
+from usm_qp.control.saturated_qp import Factors, QPSolveError, saturated_allocation
+from usm_qp.errors import AllocationError, StateError
+from usm_qp.params import F, Params
+from usm_qp.solvers import get_backend
 
-METHODS = ("pinv", "qp")
-FAILURE_MODES = ("zero", "stuck")  # no force / frozen at its last thrust
-_STAGE1_REG = 1e-9  # keeps stage 1 strictly convex (only used for unreachable demands)
+Method = Literal["pinv", "qp"]
+METHODS = get_args(Method)
+FailureMode = Literal["zero", "stuck"]  # no force / frozen at its last thrust
+FAILURE_MODES = get_args(FailureMode)
+SATURATION_TOL = 1e-6  # [N] a thrust this close to its limit counts as saturated
+Limit = float | tuple[float, ...] | None
 
 
 def check_solver(name: str) -> str:
@@ -54,14 +68,43 @@ def check_solver(name: str) -> str:
     return name
 
 
-def solve_qp(P, q, G=None, h=None, A=None, b=None, lb=None, ub=None, solver="daqp") -> np.ndarray:
-    """One QP min 1/2 x^T P x + q^T x s.t. G x <= h, A x = b, lb <= x <= ub, by back-end name.
+class AllocationParams(Params):
+    """Thrust allocation (thesis eq. 3.13, or the saturated QP); the scenario's
+    ``[allocation]`` table. Limits are one number (every thruster) or one per thruster;
+    None takes the robot's (:meth:`ThrustAllocator.from_params`)."""
 
-    The one place where allocation meets a QP back-end: the project's registry
-    (:mod:`usm_qp.solvers`). Raises SolverNotFound for an unknown name and QPSolveError
-    (a RuntimeError) when the back-end returns no solution.
-    """
-    return solvers.solve_qp(solvers.QPProblem(P, q, G, h, A, b, lb, ub), solver)
+    error = AllocationError
+
+    method: Method = F("pinv", "pinv (damped pseudoinverse + clip, thesis "
+                                      "eq. 3.13) or qp (saturated QP)")
+    solver: str = F("daqp", "QP back-end of the qp method (a qpsolvers name)", min_length=1)
+    damping: float = F(0.05, "lambda of the damped pseudoinverse [-]", ge=0.0)
+    weights: tuple[PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat,
+                   PositiveFloat] = F((1.0,) * 6, "wrench weights W, [surge .. yaw] [-]")
+    rate_limit: float | None = F(None, "largest thrust change per allocation [N]; None: "
+                                 "no limit", gt=0.0)
+    min_singular_value: float = F(0.0, "qp: drop demand along directions of T(q) weaker "
+                                  "than this; 0: exact [N/N, m]", ge=0.0)
+    u_min: float | tuple[float, ...] | None = F(
+        None, "lower thrust limit(s) [N]; None: the robot's (or -u_max when u_max is set)")
+    u_max: float | tuple[float, ...] | None = F(
+        None, "upper thrust limit(s) [N]; None: the robot's ctrlrange/forcerange")
+
+    @model_validator(mode="after")
+    def _limits(self):
+        lo, hi = self.u_min, self.u_max
+        if isinstance(hi, float) and hi <= 0.0:
+            raise ValueError(f"u_max: one limit for every thruster must be > 0, got {hi}")
+        if isinstance(hi, tuple) and any(v < 0.0 for v in hi):
+            raise ValueError(f"u_max: every thruster's upper limit must be >= 0, got {hi}")
+        if lo is not None and np.any(np.asarray(lo) > 0.0):
+            raise ValueError(f"u_min: every lower limit must be <= 0, got {lo}")
+        if isinstance(lo, tuple) and isinstance(hi, tuple) and len(lo) != len(hi):
+            raise ValueError(f"u_min has {len(lo)} limits but u_max has {len(hi)}")
+        if lo is not None and hi is not None and np.any(np.asarray(lo) >= np.asarray(hi)):
+            raise ValueError(f"u_min must be below u_max for every thruster, got {lo} "
+                             f"and {hi}")
+        return self
 
 
 @dataclass(frozen=True)
@@ -70,51 +113,73 @@ class AllocationResult:
 
     u: np.ndarray
     error: float  # ||T u - tau_c|| (unweighted) [N, N m]
-    saturated: bool  # some |u_j| at its bound (within 1e-6 N)
+    saturated: bool  # some u_j at its lower or upper limit (within SATURATION_TOL)
     time: float  # wall time of the allocation [s]
     used_qp: bool  # False when the fast path (exact pseudoinverse in bounds) sufficed
     fallback: str | None = None  # "SOLVER: REASON" when a QP failure fell back to pinv + clip
+    saturated_thrusters: np.ndarray | None = None  # (m,) bool: which u_j are at a limit
 
 
 class ThrustAllocator:
     """Allocate a base wrench to the thrusters (thesis eq. 3.13, and a saturated QP).
 
-    ``damping`` is lambda of eq. 3.13 (pinv only); ``weights`` the diagonal of W (6,);
-    The effort term eps ||u||^2 of the single-QP form is replaced by stage 2 of the
-    cascade (an exact lexicographic order instead of a small weight);
-    ``rate_limit`` [N per call] bounds |u - u_prev| (None: no limit).
+    ``u_max`` and ``u_min`` [N] are one number or one per thruster (``u_min`` defaults to
+    -``u_max``); ``damping`` is lambda of eq. 3.13 (pinv only); ``weights`` the diagonal
+    of W (6,); ``rate_limit`` [N per call] bounds |u - u_prev| (None: no limit). The
+    effort term eps ||u||^2 of the single-QP form is replaced by stage 2 of the cascade
+    (an exact lexicographic order instead of a small weight). Every argument is checked
+    by :class:`AllocationParams` (AllocationError naming it).
     """
 
-    def __init__(self, method: str = "pinv", u_max: float = 40.0, solver: str = "daqp",
-                 damping: float = 0.05, weights=None,
+    def __init__(self, method: str = "pinv", u_max: Limit = 40.0, u_min: Limit = None,
+                 solver: str = "daqp", damping: float = 0.05, weights=None,
                  rate_limit: float | None = None, min_singular_value: float = 0.0):
-        if method not in METHODS:
-            raise ConfigError(f"allocation method must be one of {', '.join(METHODS)}, "
-                              f"not {method!r}")
-        if not (u_max > 0.0 and damping >= 0.0):
-            raise ConfigError("allocation: need u_max > 0 and damping >= 0")
-        if rate_limit is not None and not rate_limit > 0.0:
-            raise ConfigError(f"allocation: rate_limit must be > 0 or None, not {rate_limit}")
-        w = np.ones(6) if weights is None else np.asarray(weights, dtype=float)
-        if w.shape != (6,) or not np.all(w > 0.0):
-            raise ConfigError("allocation: weights must be 6 positive numbers")
-        if not (np.isfinite(min_singular_value) and min_singular_value >= 0.0):
-            raise ConfigError(f"allocation: min_singular_value must be >= 0, "
-                              f"not {min_singular_value}")
-        self.min_singular_value = float(min_singular_value)
-        self.method = method
-        self.u_max = float(u_max)
-        self.solver = check_solver(solver) if method == "qp" else solver
-        self.damping = float(damping)
-        self.weights = w
-        self.rate_limit = rate_limit
+        params = AllocationParams(
+            method=method, solver=solver, damping=damping,
+            weights=(1.0,) * 6 if weights is None else weights, rate_limit=rate_limit,
+            min_singular_value=min_singular_value, u_min=u_min, u_max=u_max)
+        if params.u_max is None:
+            raise AllocationError("ThrustAllocator: u_max is None: give limits, or build it "
+                                  "with ThrustAllocator.from_params(params, robot)")
+        if params.method == "qp":
+            check_solver(params.solver)
+        self.params = params
+        self.method, self.solver = params.method, params.solver
+        self.damping, self.rate_limit = params.damping, params.rate_limit
+        self.min_singular_value = params.min_singular_value
+        self.weights = np.array(params.weights)
+        self.u_max = np.array(params.u_max, dtype=float)  # () or (m,) [N]
+        self.u_min = -self.u_max if params.u_min is None else np.array(params.u_min, dtype=float)
         self.u_prev: np.ndarray | None = None
-        self._box: tuple[np.ndarray, np.ndarray] | None = None
-        self._inverses: dict[tuple[int, float], tuple[np.ndarray, np.ndarray]] = {}
         self.failed: dict[int, float] = {}  # failed thruster (0-based) -> its force [N]
-        self._svd_cache: tuple | None = None  # (T, U, s, Vt) of the allocation in progress
-        self.fallbacks: Counter = Counter()  # "SOLVER: REASON" -> allocations degraded
+        self._box: tuple[np.ndarray, np.ndarray] | None = None
+        self._saturation: tuple[np.ndarray, np.ndarray] | None = None  # limits -/+ tolerance
+        self._factors: Factors | None = None  # of the last T seen (compared by value)
         self._fallback: str | None = None
+        self.fallbacks: Counter = Counter()  # "SOLVER: REASON" -> allocations degraded
+        self._counts = [0, 0, 0]  # allocations, of them with a QP, of them saturated
+
+    @classmethod
+    def from_params(cls, params: AllocationParams, robot) -> ThrustAllocator:
+        """The allocator of ``params`` for ``robot``: None limits are the robot's
+        (``robot.thrust_limits``; u_min None with u_max set: -u_max, within the robot's
+        lower limits). Limits outside the robot's raise AllocationError."""
+        lower, upper = robot.thrust_limits
+        m = len(upper)
+        u_max = upper if params.u_max is None else _per_thruster(params.u_max, m, "u_max")
+        if params.u_min is not None:
+            u_min = _per_thruster(params.u_min, m, "u_min")
+        else:
+            u_min = lower if params.u_max is None else np.maximum(-u_max, lower)
+        for what, ok, limits in (("u_max", u_max <= upper, upper), ("u_min", u_min >= lower,
+                                                                     lower)):
+            if not ok.all():
+                j = int(np.flatnonzero(~ok)[0])
+                raise AllocationError(f"allocation: {what} of thruster {j + 1} "
+                                      f"({robot.thruster_names[j]}) lies outside the robot's "
+                                      f"limit {limits[j]:g} N")
+        return cls(params.method, tuple(u_max), tuple(u_min), params.solver, params.damping,
+                   params.weights, params.rate_limit, params.min_singular_value)
 
     def fail_thruster(self, index: int, mode: str = "zero", u_stuck: float = 0.0) -> None:
         """Remove thruster ``index`` (0-based) from the allocation from now on.
@@ -123,11 +188,13 @@ class ThrustAllocator:
         which is subtracted from every demand (the fault is assumed detected at once).
         """
         if mode not in FAILURE_MODES:
-            raise ConfigError(f"thruster failure mode must be one of "
-                              f"{', '.join(FAILURE_MODES)}, not {mode!r}")
-        if not (isinstance(index, int | np.integer) and index >= 0 and np.isfinite(u_stuck)):
-            raise ConfigError(f"fail_thruster: need an index >= 0 and a finite force, got "
-                              f"{index!r}, {u_stuck!r}")
+            raise AllocationError(f"thruster failure mode must be one of "
+                                  f"{', '.join(FAILURE_MODES)}, not {mode!r}")
+        if not (isinstance(index, int | np.integer) and not isinstance(index, bool)
+                and index >= 0 and isinstance(u_stuck, int | float | np.floating)
+                and math.isfinite(u_stuck)):
+            raise AllocationError(f"fail_thruster: need an index >= 0 and a finite force, "
+                                  f"got {index!r}, {u_stuck!r}")
         self.failed[int(index)] = float(u_stuck) if mode == "stuck" else 0.0
 
     def repair(self) -> None:
@@ -138,106 +205,51 @@ class ThrustAllocator:
         """Forget the previous thrust (the rate limit's reference)."""
         self.u_prev = None
 
-    def _bounds(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+    def limits(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) thrust limits [N] for m thrusters (read-only arrays)."""
         if self._box is None or len(self._box[0]) != m:
-            self._box = (np.full(m, -self.u_max), np.full(m, self.u_max))
-        lb, ub = self._box
+            for what, limit in (("u_max", self.u_max), ("u_min", self.u_min)):
+                if limit.ndim and len(limit) != m:
+                    raise AllocationError(f"ThrustAllocator: {what} has {len(limit)} limits "
+                                          f"but T(q) has {m} thrusters")
+            box = tuple(np.broadcast_to(limit, (m,)).astype(float)
+                        for limit in (self.u_min, self.u_max))
+            for b in box:
+                b.setflags(write=False)
+            self._box = box
+            self._saturation = (box[0] + SATURATION_TOL, box[1] - SATURATION_TOL)
+        return self._box
+
+    def _bounds(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        lb, ub = self.limits(m)
         if self.rate_limit is not None and self.u_prev is not None:
             lb = np.maximum(lb, self.u_prev - self.rate_limit)
             ub = np.minimum(ub, self.u_prev + self.rate_limit)
         return lb, ub
 
-    def _inverse(self, T: np.ndarray, damping: float) -> np.ndarray:
-        """T^T (T T^T + damping^2 I)^-1 (m x 6), kept while the same read-only T comes back.
-
-        A controller that reuses T(q) between ticks hands over the same read-only array;
-        a writeable or new T is always factorised afresh.
-        """
-        key = (id(T), damping)
-        if not T.flags.writeable and key in self._inverses and self._inverses[key][0] is T:
-            return self._inverses[key][1]
-        inverse = np.linalg.solve(T @ T.T + damping**2 * np.eye(T.shape[0]), T).T
-        if not T.flags.writeable:
-            self._inverses = {key: (T, inverse)} | {
-                k: v for k, v in self._inverses.items() if v[0] is T}
-        return inverse
+    def _factorised(self, T: np.ndarray) -> Factors:
+        """The factorisations of T, kept while an equal T comes back (compared by value)."""
+        f = self._factors
+        if f is None or not f.of(T):
+            f = self._factors = Factors(T)
+        return f
 
     def pinv(self, T: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Damped pseudoinverse T^T (T T^T + lambda^2 I)^-1 tau, unclipped (eq. 3.13)."""
-        return self._inverse(T, self.damping) @ tau
-
-    def _exact(self, T: np.ndarray, tau: np.ndarray, lb, ub) -> tuple[np.ndarray | None, bool]:
-        """Least-effort exact solution in bounds, or None: u = T^+ tau + N z, min ||z||.
-
-        Since T^+ tau is orthogonal to the null space N of T, ||u||^2 = ||T^+ tau||^2 +
-        ||z||^2, so the small QP in z (dimension m - rank) is stage 2 of the cascade for a
-        demand that stage 1 meets exactly. Returns (u, used_qp).
-        """
-        # fast path: T^T (T T^T + 1e-12 I)^-1 tau is T^+ tau whenever it reproduces tau
-        u0 = self._inverse(T, 1e-6) @ tau
-        if np.max(np.abs(T @ u0 - tau)) <= 1e-9 and (u0 >= lb).all() and (u0 <= ub).all():
-            return u0, False
-        U, s, Vt = self._svd(T)
-        rank = int(np.sum(s > 1e-9 * max(s[0], 1.0)))
-        u0 = Vt[:rank].T @ ((U[:, :rank].T @ tau) / s[:rank])  # minimum-norm T^+ tau
-        if np.max(np.abs(T @ u0 - tau)) > 1e-9:
-            return None, False  # tau outside T's range: no exact solution at all
-        if np.all(u0 >= lb) and np.all(u0 <= ub):
-            return u0, False
-        N = Vt[rank:].T
-        if N.shape[1] == 0:
-            return None, False
-        G = np.vstack((N, -N))
-        h = np.concatenate((ub - u0, u0 - lb))
-        try:
-            z = solve_qp(np.eye(N.shape[1]), np.zeros(N.shape[1]), G=G, h=h, solver=self.solver)
-        except RuntimeError:  # infeasible: the bounds exclude every exact solution
-            return None, True
-        u = u0 + N @ z
-        if np.all(u >= lb - 1e-9) and np.all(u <= ub + 1e-9):
-            return np.clip(u, lb, ub), True
-        return None, True
-
+        return self._factorised(T).inverse(self.damping) @ tau
     def _qp(self, T: np.ndarray, tau: np.ndarray, lb, ub) -> tuple[np.ndarray, bool]:
-        u, used_qp = self._exact(T, tau, lb, ub)
-        if u is not None:
-            return u, used_qp
-        # stage 1: least weighted wrench error in bounds
-        WT = self.weights[:, None] * T
-        Wtau = self.weights * tau
-        m = T.shape[1]
-        P1 = WT.T @ WT + _STAGE1_REG * np.eye(m)
         try:
-            u1 = solve_qp(P1, -WT.T @ Wtau, lb=lb, ub=ub, solver=self.solver)
+            return saturated_allocation(self._factorised(T), tau, lb, ub, self.weights,
+                                        self.solver)
         except QPSolveError as e:  # degrade to the thesis' pinv + clip (eq. 3.13)
             self._fallback = f"{self.solver}: {e.reason}"
             return np.clip(self.pinv(T, tau), lb, ub), True
-        u1 = np.clip(u1, lb, ub)
-        # stage 2: the same wrench (in T's range), least effort
-        U, s, _ = self._svd(T)
-        A = U[:, :len(s)][:, s > 1e-9 * max(s[0], 1.0)].T @ T
-        try:
-            u2 = solve_qp(np.eye(m), np.zeros(m), A=A, b=A @ u1, lb=lb, ub=ub, solver=self.solver)
-        except RuntimeError:  # stage 1's optimum sits on the bounds to round-off: keep it
-            return u1, True
-        u2 = np.clip(u2, lb, ub)
-        # keep stage 2 only if it lost no wrench accuracy (solver tolerances)
-        if np.linalg.norm(WT @ u2 - Wtau) > np.linalg.norm(WT @ u1 - Wtau) + 1e-9:
-            return u1, True
-        return u2, True
-
-    def _svd(self, T: np.ndarray):
-        """Full SVD of T, computed once per allocation and shared by its stages."""
-        cached = self._svd_cache
-        if cached is None or cached[0] is not T:
-            cached = self._svd_cache = (T, *np.linalg.svd(T, full_matrices=True))
-        return cached[1:]
 
     def _authority(self, T: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """tau without its components along directions of T weaker than min_singular_value."""
         if self.min_singular_value == 0.0:
             return tau
-        U, s, _ = self._svd(T)
+        U, s, _ = self._factorised(T).svd()
         s = np.concatenate((s, np.zeros(U.shape[1] - len(s))))
         weak = U[:, s < self.min_singular_value]
         return tau - weak @ (weak.T @ tau)
@@ -251,7 +263,8 @@ class ThrustAllocator:
         """Allocate on the healthy columns, the stuck thrusters' wrench subtracted."""
         m = T.shape[1]
         if max(self.failed) >= m:
-            raise ValueError(f"failed thruster {max(self.failed) + 1} of a T with {m} columns")
+            raise AllocationError(f"failed thruster {max(self.failed) + 1} of a T with {m} "
+                                  "columns")
         failed = np.zeros(m, dtype=bool)
         failed[list(self.failed)] = True
         u = np.zeros(m)
@@ -263,16 +276,14 @@ class ThrustAllocator:
         return u, bool(healthy.any() and used_qp)
 
     def allocate(self, T: np.ndarray, tau: np.ndarray) -> AllocationResult:
-        """Thruster forces for the commanded base wrench tau (6,) on T(q) (6 x m)."""
+        """Thruster forces for the commanded base wrench tau (6,) on T(q) (6 x m).
+
+        StateError for a T or tau of the wrong shape or with NaN/inf.
+        """
         start = time.perf_counter()
-        T = np.asarray(T, dtype=float)
-        tau = np.asarray(tau, dtype=float)
-        if T.shape[0] != 6 or tau.shape != (6,):
-            raise ValueError(f"allocation needs T of shape (6, m) and tau (6,), got "
-                             f"{T.shape} and {tau.shape}")
+        T, tau = _checked_demand(T, tau)
         lb, ub = self._bounds(T.shape[1])
         self._fallback = None
-        self._svd_cache = None  # an SVD is shared only within this call
         if self.failed:
             u, used_qp = self._allocate_failed(T, tau, lb, ub)
         else:
@@ -281,6 +292,50 @@ class ThrustAllocator:
             self.fallbacks[self._fallback] += 1
         elapsed = time.perf_counter() - start
         self.u_prev = u
-        saturated = bool(np.abs(u).max() >= self.u_max - 1e-6)
+        near_lower, near_upper = self._saturation
+        at_limit = (u <= near_lower) | (u >= near_upper)
+        saturated = bool(at_limit.any())
+        counts = self._counts
+        counts[0] += 1
+        counts[1] += used_qp
+        counts[2] += saturated
         error = float(np.sqrt(((T @ u - tau) ** 2).sum()))
-        return AllocationResult(u, error, saturated, elapsed, used_qp, self._fallback)
+        return AllocationResult(u, error, saturated, elapsed, used_qp, self._fallback,
+                                at_limit)
+
+    def diagnostics(self) -> dict:
+        """What a run's metrics report about the allocation (JSON-ready): counts of
+        allocations, of those that needed a QP and of saturated ones, and the QP failures
+        that fell back to pinv + clip, per "solver: reason"."""
+        return {"method": self.method, "solver": self.solver,
+                "allocations": self._counts[0], "qp_allocations": self._counts[1],
+                "saturated_allocations": self._counts[2],
+                "fallback_count": int(sum(self.fallbacks.values())),
+                "fallbacks": dict(sorted(self.fallbacks.items()))}
+
+
+def _per_thruster(limit: float | tuple[float, ...], m: int, what: str) -> np.ndarray:
+    """A limit as m numbers; AllocationError when a tuple has another length."""
+    a = np.array(limit, dtype=float)
+    if a.ndim and len(a) != m:
+        raise AllocationError(f"allocation: {what} has {len(a)} limits but the robot has "
+                              f"{m} thrusters")
+    return np.broadcast_to(a, (m,)).copy()
+
+
+def _checked_demand(T, tau) -> tuple[np.ndarray, np.ndarray]:
+    """T (6, m) and tau (6,) as float arrays; StateError for shapes or NaN/inf."""
+    try:
+        T, tau = np.asarray(T), np.asarray(tau)
+    except ValueError as e:  # ragged nests
+        raise StateError(f"allocation needs numeric T and tau ({e})") from None
+    if T.dtype.kind not in "fiu" or tau.dtype.kind not in "fiu":
+        raise StateError(f"allocation needs real numeric T and tau, got {T.dtype} and "
+                         f"{tau.dtype} values")
+    T, tau = T.astype(float, copy=False), tau.astype(float, copy=False)
+    if T.ndim != 2 or T.shape[0] != 6 or T.shape[1] < 1 or tau.shape != (6,):
+        raise StateError(f"allocation needs T of shape (6, m) and tau (6,), got "
+                         f"{T.shape} and {tau.shape}")
+    if not math.isfinite(float(T.sum()) + float(tau.sum())):  # NaN/inf anywhere
+        raise StateError("allocation: T or tau contains NaN or inf")
+    return T, tau

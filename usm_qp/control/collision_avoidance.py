@@ -5,14 +5,22 @@
   (thesis 4.2.1: more points, more of the body guarded), whose R_o,i is
   ``module_radius`` from the capsule surface. The thesis solves the rear CAP's task with
   the joints only (the "rear problem", base velocities taken from the front one);
-  ``rear_joints_only`` wraps the rear points' tasks in :class:`JointsOnly` likewise. It
-  is off by default: one SRMTP solve over the whole zeta has no split to respect, and in
-  the obstacle course the joints-only rear modules rubbed on the cylinders.
+  ``rear_joints_only`` wraps the tasks of the points behind the base (on the kinematic
+  chain from the base to the ``rear`` frame) in :class:`JointsOnly` likewise. It is off
+  by default: one SRMTP solve over the whole zeta has no split to respect, and in the
+  obstacle course the joints-only rear modules rubbed on the cylinders.
 * ``form = "damper"`` (beyond the thesis, for the HQP): velocity-damper inequalities
-  d_dot >= -xi (d - d_s) / (d_i - d_s) for the CAPs, or for every module and CAP with
+  d_dot >= -xi (d - d_s) / (d_i - d_s) for the points, or for every module and CAP with
   ``whole_body``, with the joint limits and base velocity limits (the HQP would otherwise
   swerve at whatever sideways speed the dampers allow, far beyond the thrusters), at the
   top level; tau_D below.
+
+Unset, the form follows the resolution: ``tasks`` for SRMTP, ``damper`` for the QPs.
+``points`` unset are the robot's CAPs. With ``self_collision`` the top level also holds
+the self-collision task of the non-adjacent module pairs
+(:class:`~usm_qp.tasks.self_collision.SelfCollision`): its damper form beside the
+obstacle dampers, its switched form (the thesis' eq. 4.19-4.20 per pair) beside the CA
+tasks; both the obstacles and the body itself are safety, so they share the top priority.
 
 Both stacks end with two regularising levels: the base orientation towards the goal
 (zero roll, so the robot stays upright and faces where it goes) and the joint posture.
@@ -23,27 +31,32 @@ The directional task's rate K_dir (0 - sigma) is capped at ``cruise_speed`` [m/s
 thesis' unit gain would ask for metres per second per metre of distance to the goal.
 
 Deadlocks (thesis ch. 6, future work): no ``deadlock_progress`` [m] towards the goal in
-``deadlock_time`` [s] is counted (``deadlocks``, ``deadlock_times``) and escaped by a
-sub-goal beside the blocking obstacle (:mod:`usm_qp.control.deadlock`) that tau_D and the
-deactivation rule eq. 4.20 steer to for at most ``escape_timeout`` [s] (``escape_time``).
+``deadlock_time`` [s] is counted and escaped by a sub-goal beside the blocking obstacle
+(:mod:`usm_qp.control.deadlock`) that tau_D and the deactivation rule eq. 4.20 steer to
+for at most ``escape_timeout`` [s]; :meth:`CollisionAvoidanceController.diagnostics`
+reports them.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
+from pydantic import model_validator
 
+from usm_qp.checks import as_vector
+from usm_qp.collision import World
 from usm_qp.control.added_mass import BaseInertia
 from usm_qp.control.allocation import ThrustAllocator
-from usm_qp.control.controllers import ControlOutput
+from usm_qp.control.controllers import Controller, ControlOutput, check_allocator, check_robot
 from usm_qp.control.deadlock import DeadlockMonitor, EscapePlanner
 from usm_qp.control.dynamic import DynamicController
-from usm_qp.errors import ConfigError
+from usm_qp.errors import ControlError
 from usm_qp.guidance import desired_rotation
 from usm_qp.kinematics import Robot
-from usm_qp.resolutions import Resolution
+from usm_qp.params import F, Params
+from usm_qp.resolutions import SRMTP, Resolution
 from usm_qp.stack import Stack
 from usm_qp.tasks import (
     BaseVelocityLimits,
@@ -53,83 +66,138 @@ from usm_qp.tasks import (
     JointsOnly,
 )
 from usm_qp.tasks.collision_avoidance import CollisionAvoidance, VelocityDamper, directional_task
+from usm_qp.tasks.self_collision import SelfCollision
 
-REAR_POINTS = ("cap_r", "module_0", "module_1", "module_2", "module_3")  # behind the base:
-# the thesis' joints-only rear problem
-
-
-@dataclass(frozen=True)
-class AvoidanceParams:
-    """Collision-avoidance parameters (thesis 4.2.2 and section 5.4)."""
-
-    form: str = "tasks"  # "tasks" (thesis CA tasks) or "damper" (HQP inequalities)
-    points: tuple[str, ...] = ("cap_e", "cap_b", "cap_r")
-    radius: float = 1.0  # R_o [m]
-    module_radius: float = 0.25  # R_o,i of module points (``module_*`` in points) [m]
-    rear_joints_only: bool = False  # tasks form: the thesis' split rear problem (see above)
-    ca_gain: float = 1.0  # K_CA [1/s]
-    directional_gain: float = 1.0  # K_dir [1/s]
-    cruise_speed: float = 0.5  # cap on the directional rate [m/s]
-    whole_body: bool = False  # damper form: every module and CAP
-    influence: float = 2.0  # d_i [m]
-    safety: float = 0.2  # d_s [m]
-    damper_gain: float = 0.5  # xi [m/s]
-    orientation_gain: float = 0.5  # [1/s]
-    posture_gain: float = 0.2  # [1/s]
-    goal_tolerance: float = 0.3  # [m]
-    base_speed_limit: tuple[float, float, float] = (0.6, 0.3, 0.3)  # damper form [m/s]
-    base_rate_limit: float = 0.3  # damper form, each axis [rad/s]
-    deadlock_time: float = 8.0  # no progress for this long is a deadlock [s]; 0: off
-    deadlock_progress: float = 0.25  # progress: goal distance shrinks by this [m]
-    escape_distance: float = 1.5  # escape sub-goal offset beside the obstacle [m]
-    escape_timeout: float = 10.0  # give up a sub-goal after this long [s]
-
-    def __post_init__(self) -> None:
-        if self.form not in ("tasks", "damper"):
-            raise ConfigError(f"avoidance form must be 'tasks' or 'damper', not {self.form!r}")
-        for name in ("radius", "cruise_speed", "influence", "goal_tolerance",
-                     "deadlock_progress", "escape_distance", "escape_timeout",
-                     "module_radius"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"avoidance {name} must be > 0, got {getattr(self, name)}")
-        if not self.points and not (self.form == "damper" and self.whole_body):
-            raise ConfigError("avoidance points is empty: name at least one CAP or module "
-                              "(or use the damper form with whole_body = true)")
-        if not self.deadlock_time >= 0:
-            raise ConfigError(f"avoidance deadlock_time must be >= 0, got {self.deadlock_time}")
-        if not 0 <= self.safety < self.influence:
-            raise ConfigError("avoidance: need 0 <= safety < influence")
+AvoidanceForm = Literal["tasks", "damper"]
 
 
-class CollisionAvoidanceController:
-    """Reactive CA towards a goal for the end effector (thesis fig. 4.10)."""
+class AvoidanceParams(Params):
+    """Collision-avoidance parameters (thesis 4.2.2 and section 5.4; dampers beyond it)."""
+
+    error = ControlError
+
+    form: AvoidanceForm | None = F(None, "tasks (thesis CA tasks) or damper (HQP "
+                                   "inequalities); unset: tasks for srmtp, damper otherwise")
+    points: tuple[str, ...] | None = F(None, "protected CAPs (or modules); unset: the "
+                                       "robot's CAPs", min_length=1)
+    radius: float = F(1.0, "R_o, desired minimum obstacle distance [m]", gt=0.0)
+    ca_gain: float = F(1.0, "K_CA [1/s]", ge=0.0)
+    directional_gain: float = F(1.0, "K_dir of the directional task [1/s]", ge=0.0)
+    cruise_speed: float = F(0.5, "cap on the directional task's rate [m/s]", gt=0.0)
+    whole_body: bool = F(False, "damper form: protect every module and CAP")
+    influence: float | None = F(None, "damper influence distance d_i [m]; unset: R_o + 1 m",
+                                gt=0.0)
+    safety: float | None = F(None, "damper safety distance d_s [m]; unset: R_o", ge=0.0)
+    damper_gain: float | None = F(None, "damper xi [m/s]; unset: K_CA (d_i - d_s)", gt=0.0)
+    base_speed_limit: tuple[float, float, float] = F(
+        (0.6, 0.3, 0.3), "damper form: base speed limits [surge, sway, heave] [m/s]")
+    base_rate_limit: float = F(0.3, "damper form: base angular rate limit, each axis [rad/s]",
+                               gt=0.0)
+    orientation_gain: float = F(0.5, "gain of the heading level [1/s]", ge=0.0)
+    posture_gain: float = F(0.2, "gain of the posture level [1/s]", ge=0.0)
+    goal_tolerance: float = F(0.3, "end-effector distance that counts as arrived [m]", gt=0.0)
+    stop_at_goal: bool = F(True, "end the run when the goal is reached")
+    module_radius: float = F(0.25, "tasks form: R_o of module points (capsule surface) [m]",
+                             gt=0.0)
+    rear_joints_only: bool = F(False, "tasks form: the thesis' joints-only rear problem for "
+                               "the points behind the base")
+    self_collision: bool = F(False, "keep non-adjacent modules apart (top level)")
+    self_safety: float = F(0.05, "self-collision safety distance d_s [m]", ge=0.0)
+    self_influence: float = F(0.3, "self-collision influence distance d_i [m]", gt=0.0)
+    self_gain: float = F(0.5, "self-collision xi [m/s] (feedback gain xi / (d_i - d_s))",
+                         gt=0.0)
+    deadlock_time: float = F(8.0, "no progress for this long is a deadlock [s]; 0: off",
+                             ge=0.0)
+    deadlock_progress: float = F(0.25, "progress that resets the deadlock clock [m]", gt=0.0)
+    escape_distance: float = F(1.5, "escape sub-goal offset beside the obstacle [m]", gt=0.0)
+    escape_timeout: float = F(10.0, "longest pursuit of one escape sub-goal [s]", gt=0.0)
+
+    @model_validator(mode="after")
+    def _distances(self) -> AvoidanceParams:
+        if not self.safety_distance < self.influence_distance:
+            key = ("influence" if self.influence is not None else
+                   "safety" if self.safety is not None else "radius")
+            raise ValueError(f"{key}: the damper's influence distance d_i = "
+                             f"{self.influence_distance:g} m (influence, or radius + 1 m) must "
+                             f"exceed its safety distance d_s = {self.safety_distance:g} m "
+                             f"(safety, or radius)")
+        if not self.self_safety < self.self_influence:
+            raise ValueError(f"self_influence: {self.self_influence:g} m must exceed "
+                             f"self_safety = {self.self_safety:g} m")
+        if any(v <= 0.0 for v in self.base_speed_limit):
+            raise ValueError(f"base_speed_limit: every limit must be > 0, got "
+                             f"{list(self.base_speed_limit)}")
+        return self
+
+    @property
+    def safety_distance(self) -> float:
+        """d_s [m] of the dampers: ``safety``, or R_o."""
+        return self.radius if self.safety is None else self.safety
+
+    @property
+    def influence_distance(self) -> float:
+        """d_i [m] of the dampers: ``influence``, or R_o + 1 m."""
+        return self.radius + 1.0 if self.influence is None else self.influence
+
+    @property
+    def damper_rate(self) -> float:
+        """xi [m/s]: ``damper_gain``, or K_CA (d_i - d_s), which makes the damper
+        d_dot >= -K_CA (d - d_s), the CA gain's rate (K_CA at least 1e-3 /s)."""
+        if self.damper_gain is not None:
+            return self.damper_gain
+        return max(self.ca_gain, 1e-3) * (self.influence_distance - self.safety_distance)
+
+
+def rear_points(robot: Robot, world) -> set[str]:
+    """The robot geometries behind the base: those carried by the joints of the kinematic
+    chain from the base to the ``rear`` frame (the thesis' "rear problem", 4.2.1)."""
+    model = robot.model
+    rear_joint = model.frames[robot.frame_id("rear")].parentJoint
+    chain = set(model.supports[rear_joint]) - {0, 1}  # universe and the base's free joint
+    colliders = world.colliders(robot)
+    return {obj.name for obj in colliders.geometry.geometryObjects
+            if obj.parentJoint in chain}
+
+
+class CollisionAvoidanceController(Controller):
+    """Reactive CA towards a goal [m] for the end effector (thesis fig. 4.10)."""
 
     def __init__(self, robot: Robot, world, goal, resolution: Resolution,
                  dynamic: DynamicController, allocator: ThrustAllocator,
-                 params: AvoidanceParams | None = None, stop_at_goal: bool = False):
-        self.robot = robot
+                 params: AvoidanceParams | None = None):
+        if params is not None and not isinstance(params, AvoidanceParams):
+            raise ControlError(f"CollisionAvoidanceController: params must be an "
+                               f"AvoidanceParams, got {type(params).__name__}")
+        if not isinstance(resolution, Resolution):
+            raise ControlError(f"CollisionAvoidanceController: resolution must be a "
+                               f"Resolution, got {type(resolution).__name__}")
+        if not isinstance(world, World):
+            raise ControlError(f"CollisionAvoidanceController: world must be a "
+                               f"usm_qp.World (World.from_mjcf(scene)), got "
+                               f"{type(world).__name__}")
+        if not isinstance(dynamic, DynamicController):
+            raise ControlError(f"CollisionAvoidanceController: dynamic must be a "
+                               f"DynamicController, got {type(dynamic).__name__}")
+        self.robot = check_robot(robot, "CollisionAvoidanceController")
         self.world = world
-        self.goal = np.asarray(goal, dtype=float)
-        if self.goal.shape != (3,) or not np.all(np.isfinite(self.goal)):
-            raise ConfigError(f"goal must be a finite [x, y, z] point, got {goal!r}")
-        self.resolution = resolution
-        self.dynamic = dynamic
-        self.allocator = allocator
-        self.params = params or AvoidanceParams()
+        self.goal = as_vector(goal, "CollisionAvoidanceController: goal [m]", 3,
+                              error=ControlError)
+        self.resolution, self.dynamic = resolution, dynamic
+        self.allocator = check_allocator(allocator, "CollisionAvoidanceController")
+        self.params = p = params or AvoidanceParams()
+        self.form = p.form or ("tasks" if isinstance(resolution, SRMTP) else "damper")
+        self.points = self._points()
         self.inertia = BaseInertia(robot)
         self.joint_ref: np.ndarray | None = None  # from the first q seen (the initial joints)
-        self.reached_at: float | None = None
-        self.stop_at_goal = stop_at_goal
-        self.done = False  # read by the closed loop: the goal has been reached
-        p = self.params
+        self.reached_at: float | None = None  # when the goal was reached [s]
         self.monitor = DeadlockMonitor(p.deadlock_time, p.deadlock_progress)
         self.planner = EscapePlanner(world, p.radius, p.escape_distance)
-        self.deadlocks = 0  # deadlocks detected
-        self.deadlock_times: list[float] = []  # when each was detected [s]
+        self.deadlock_times: list[float] = []  # when each deadlock was detected [s]
         self.escape_time = 0.0  # total time spent steering to escape sub-goals [s]
         self.subgoal: np.ndarray | None = None  # the escape sub-goal being steered to
         self._escape_since = 0.0
         self._state = None  # one KinematicState, updated in place each tick
+        self._split = (0.0, 0.0)
         self.ca_tasks: list[CollisionAvoidance] = []  # the tasks form's switched CA tasks
         self.collision_tasks: list = []  # the tasks that query the World (timing split)
         self.directional = directional_task(robot, "end_effector", self.goal,
@@ -139,21 +207,45 @@ class CollisionAvoidanceController:
         self.stack = Stack([self._avoidance_level(), self.directional, self.orientation,
                             JointPosture(robot, gain=p.posture_gain)])
 
+    def _points(self) -> tuple[str, ...]:
+        """The protected geometries: ``params.points`` or the robot's CAPs (checked)."""
+        colliders = self.world.colliders(self.robot)
+        points = self.params.points or colliders.names[:colliders.n_caps]
+        unknown = [p for p in points if p not in colliders.names]
+        if unknown:
+            raise ControlError(f"CollisionAvoidanceController: points: unknown geometry "
+                               f"{unknown[0]!r}; valid: {', '.join(colliders.names)}")
+        if not points and not (self.form == "damper" and self.params.whole_body):
+            raise ControlError("CollisionAvoidanceController: no points to protect: the "
+                               "robot has no CAPs; name modules in points")
+        self._modules = set(colliders.module_names)
+        return tuple(points)
+
     def _avoidance_level(self) -> list:
+        """The top level: the obstacle tasks of the form, and self-collision if asked."""
         p = self.params
-        if p.form == "damper":
-            geometries = None if p.whole_body else p.points
-            damper = VelocityDamper(self.world, geometries, influence=p.influence,
-                                    safety=p.safety, gain=p.damper_gain)
+        if self.form == "damper":
+            damper = VelocityDamper(self.world, None if p.whole_body else self.points,
+                                    influence=p.influence_distance, safety=p.safety_distance,
+                                    gain=p.damper_rate)
             limits = BaseVelocityLimits(self.robot, p.base_speed_limit, p.base_rate_limit)
             self.collision_tasks = [damper]
-            return [damper, JointLimits(self.robot, gain=1.0), limits]
-        self.ca_tasks = [CollisionAvoidance(self.world, point, self._radius(point), p.ca_gain,
-                                            self.goal) for point in p.points]
-        self.collision_tasks = list(self.ca_tasks)
-        if not p.rear_joints_only:
-            return list(self.ca_tasks)
-        return [JointsOnly(t) if t.geometry in REAR_POINTS else t for t in self.ca_tasks]
+            level = [damper, JointLimits(self.robot, gain=1.0), limits]
+        else:
+            self.ca_tasks = [CollisionAvoidance(self.world, point, self._radius(point),
+                                                p.ca_gain, self.goal) for point in self.points]
+            self.collision_tasks = list(self.ca_tasks)
+            rear = rear_points(self.robot, self.world) if p.rear_joints_only else set()
+            level = [JointsOnly(t) if t.geometry in rear else t for t in self.ca_tasks]
+        if p.self_collision:
+            level.append(SelfCollision(self.robot, safety=p.self_safety,
+                                       influence=p.self_influence, gain=p.self_gain,
+                                       form="damper" if self.form == "damper" else "switched"))
+        return level
+
+    def _radius(self, point: str) -> float:
+        """R_o,i [m]: the CAPs' R_o; a module's (capsule surface) ``module_radius``."""
+        return self.params.module_radius if point in self._modules else self.params.radius
 
     def _set_target(self, target: np.ndarray) -> None:
         """Steer tau_D (and eq. 4.20's goal direction) to ``target`` [m]."""
@@ -173,15 +265,15 @@ class CollisionAvoidanceController:
                 self._set_target(self.goal)
                 self.monitor.reset(to_goal, t)
         elif self.reached_at is None and self.monitor.update(to_goal, t):
-            self.deadlocks += 1
             self.deadlock_times.append(float(t))
             self.subgoal = self.planner.plan(p_e, self.goal)
             self._escape_since = t
             self._set_target(self.subgoal)
 
-    def _radius(self, point: str) -> float:
-        """R_o,i [m]: the CAPs' R_o; a module's (capsule surface) ``module_radius``."""
-        return self.params.module_radius if point.startswith("module_") else self.params.radius
+    @property
+    def deadlocks(self) -> int:
+        """Deadlocks detected so far."""
+        return len(self.deadlock_times)
 
     def _update_targets(self, state) -> None:
         """Cap the directional rate; face the target with zero roll."""
@@ -209,7 +301,7 @@ class CollisionAvoidanceController:
         if self.reached_at is None and np.linalg.norm(
                 state.position("end_effector") - self.goal) < self.params.goal_tolerance:
             self.reached_at = t
-            self.done = self.stop_at_goal
+            self.done = self.params.stop_at_goal
         return solution.zeta
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
@@ -232,3 +324,14 @@ class CollisionAvoidanceController:
                   "solve": t2 - t1 - collision, "allocation": t3 - t2}
         return ControlOutput(thrust=result.u, joint_ref=self.joint_ref.copy(), V_r=V_r,
                              tau_c=tau_c, allocation=result, timing=timing)
+
+    def diagnostics(self) -> dict:
+        """Resolution and allocator diagnostics, the goal's arrival, the deadlocks and
+        escapes, and the form and R_o that ran."""
+        return super().diagnostics() | {
+            "goal_reached_at": self.reached_at,
+            "deadlock_times": list(self.deadlock_times),
+            "escape_time_s": float(self.escape_time),
+            "avoidance_form": self.form,
+            "radius": self.params.radius,
+        }

@@ -1,8 +1,20 @@
 """Controllers that the closed loop calls once per control tick (thesis fig. 3.1).
 
-Each is called as ``controller(q, zeta, t, dt) -> ControlOutput`` with the Pinocchio
-configuration, the system velocity zeta (eq. 2.4), the time and the control period, and
-returns thrust commands [N] and joint references [rad] with per-part timings.
+The controller protocol (every controller here follows it; :class:`Controller` is its
+base class):
+
+* ``controller(q, zeta, t, dt) -> ControlOutput`` with the Pinocchio configuration, the
+  system velocity zeta (eq. 2.4), the time [s] and the control period [s]; it returns
+  thrust commands [N] and joint references [rad] with per-part timings;
+* ``done``: True once the controller has finished (its goal or the end of its path
+  reached); the closed loop then stops;
+* ``allocator``: the :class:`~usm_qp.control.allocation.ThrustAllocator` that thruster
+  faults are reported to (None for a controller without one);
+* ``diagnostics() -> dict``: everything a run's metrics read from the controller, as
+  plain JSON-ready values: the resolution's ``diagnostics()`` under ``"resolution"``,
+  the allocator's under ``"allocation"`` (each present when the controller has one), and
+  the controller's own entries (goal reached at, deadlocks, path finished, ...). Metrics
+  never read a controller's attributes: what they need is in this record.
 """
 
 from __future__ import annotations
@@ -13,10 +25,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from usm_qp.checks import as_float, as_vector
 from usm_qp.control.added_mass import BaseInertia
 from usm_qp.control.allocation import AllocationResult, ThrustAllocator
 from usm_qp.control.dynamic import DynamicController, PoseLoop
-from usm_qp.errors import ModelError
+from usm_qp.errors import ControlError, ModelError
 from usm_qp.kinematics import Robot
 
 # Parts of a tick's wall time [s] in ControlOutput.timing: the state, T(q) and M11; the
@@ -43,18 +56,60 @@ class ControlOutput:
     timing: dict[str, float] = field(default_factory=lambda: dict.fromkeys(TIMING_PARTS, 0.0))
 
 
-class OpenLoopThrust:
+class Controller:
+    """Base of the controllers: the protocol of this module's docstring.
+
+    A subclass sets ``allocator`` / ``resolution`` when it has them, implements
+    ``__call__`` and extends :meth:`diagnostics` with its own entries.
+    """
+
+    allocator: ThrustAllocator | None = None
+    resolution = None  # a Resolution, for controllers that resolve a task stack
+    done: bool = False
+
+    def __call__(self, q, zeta, t: float, dt: float) -> ControlOutput:
+        raise NotImplementedError
+
+    def diagnostics(self) -> dict:
+        """What the run's metrics read: the resolution's and allocator's diagnostics."""
+        out = {}
+        if self.resolution is not None:
+            out["resolution"] = self.resolution.diagnostics()
+        if self.allocator is not None:
+            out["allocation"] = self.allocator.diagnostics()
+        return out
+
+
+def check_robot(robot, owner: str) -> Robot:
+    """``robot`` if it is a Robot, else ControlError naming ``owner``."""
+    if not isinstance(robot, Robot):
+        raise ControlError(f"{owner}: robot must be a usm_qp.Robot (Robot.from_mjcf(path)), "
+                           f"got {type(robot).__name__}")
+    return robot
+
+
+def check_allocator(allocator, owner: str) -> ThrustAllocator:
+    """``allocator`` if it is a ThrustAllocator, else ControlError naming ``owner``."""
+    if not isinstance(allocator, ThrustAllocator):
+        raise ControlError(f"{owner}: allocator must be a ThrustAllocator, got "
+                           f"{type(allocator).__name__}")
+    return allocator
+
+
+class OpenLoopThrust(Controller):
     """Constant thrust per thruster [N] (zero: an uncontrolled drift); joints held."""
 
     def __init__(self, thrust, joint_ref=None):
-        self.thrust = np.asarray(thrust, dtype=float)
-        self.joint_ref = None if joint_ref is None else np.asarray(joint_ref, dtype=float)
+        self.thrust = as_vector(thrust, "OpenLoopThrust: thrust [N]", error=ControlError)
+        self.joint_ref = (None if joint_ref is None else
+                          as_vector(joint_ref, "OpenLoopThrust: joint_ref [rad]",
+                                    error=ControlError))
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         return ControlOutput(self.thrust.copy(), self.joint_ref)
 
 
-class StationKeeping:
+class StationKeeping(Controller):
     """Hold a base pose: pose loop -> dynamic controller (eq. 3.6-3.7) -> allocation.
 
     The joints hold ``joint_ref``; V_r comes from :class:`PoseLoop` and V_dot_r is its
@@ -69,14 +124,22 @@ class StationKeeping:
     def __init__(self, robot: Robot, target: pin.SE3, pose_loop: PoseLoop,
                  dynamic: DynamicController, allocator: ThrustAllocator, joint_ref,
                  reuse_tol: float = 0.0):
-        self.robot = robot
+        if not isinstance(target, pin.SE3):
+            raise ControlError(f"StationKeeping: target must be a pinocchio.SE3, got "
+                               f"{type(target).__name__}")
+        self.robot = check_robot(robot, "StationKeeping")
         self.target = target
+        if not isinstance(pose_loop, PoseLoop) or not isinstance(dynamic, DynamicController):
+            raise ControlError("StationKeeping: pose_loop must be a PoseLoop and dynamic a "
+                               "DynamicController")
         self.pose_loop = pose_loop
         self.dynamic = dynamic
-        self.allocator = allocator
-        self.joint_ref = np.asarray(joint_ref, dtype=float)
+        self.allocator = check_allocator(allocator, "StationKeeping")
+        self.joint_ref = as_vector(joint_ref, "StationKeeping: joint_ref [rad]",
+                                   robot.n_joints, error=ControlError)
         self.inertia = BaseInertia(robot)
-        self.reuse_tol = float(reuse_tol)
+        self.reuse_tol = as_float(reuse_tol, "StationKeeping: reuse_tol [rad]", ge=0.0,
+                                  error=ControlError)
         base_frame = robot.model.frames[robot.frame_id("base")]
         if base_frame.parentJoint != 1:
             raise ModelError("the 'base' site must sit on the root (free-joint) body")
@@ -92,7 +155,6 @@ class StationKeeping:
             return cache[1], cache[2], pin.XYZQUATToSE3(q[:7]) * self._base_in_root
         state = self._state = self.robot.state(q, out=self._state)
         T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
-        T.setflags(write=False)  # read-only: the allocator may keep its factorisation
         self._cache = (np.array(q[7:]), T, M11)
         return T, M11, state.se3("base")
 
@@ -111,3 +173,8 @@ class StationKeeping:
                   "allocation": t3 - t2}
         return ControlOutput(result.u, joint_ref=self.joint_ref, V_r=V_r, tau_c=tau_c,
                              allocation=result, timing=timing)
+
+    def diagnostics(self) -> dict:
+        """The allocator's diagnostics and the target pose (position [m])."""
+        return super().diagnostics() | {
+            "target_position": self.target.translation.tolist()}

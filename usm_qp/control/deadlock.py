@@ -20,6 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usm_qp.checks import as_float
+from usm_qp.collision import World
+from usm_qp.errors import ControlError
+
 _RING = 8  # candidate directions around the goal direction
 _SAMPLES = (0.35, 0.7, 1.0)  # fractions of the segment to a candidate that are probed
 
@@ -34,8 +38,14 @@ class DeadlockMonitor:
 
     window: float = 8.0  # [s]
     progress: float = 0.25  # [m]
-    checkpoint: float = np.inf  # distance to the goal at the last progress [m]
-    since: float = 0.0  # time of the last progress [s]
+    checkpoint: float = field(default=np.inf, init=False)  # goal distance at last progress [m]
+    since: float = field(default=0.0, init=False)  # time of the last progress [s]
+
+    def __post_init__(self) -> None:
+        self.window = as_float(self.window, "DeadlockMonitor: window [s]", ge=0.0,
+                               error=ControlError)
+        self.progress = as_float(self.progress, "DeadlockMonitor: progress [m]", gt=0.0,
+                                 error=ControlError)
 
     def reset(self, distance: float, t: float) -> None:
         """Restart the window at distance [m], time t [s]."""
@@ -60,7 +70,16 @@ class EscapePlanner:
     radius: float  # R_o [m]: a sub-goal must have at least this clearance
     distance: float = 1.5  # ring radius [m]
     forward: float = 0.5  # step along the goal direction [m]
-    tried: dict = field(default_factory=dict)  # ring index -> times chosen
+    tried: dict = field(default_factory=dict, init=False)  # ring index -> times chosen
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.world, World):
+            raise ControlError(f"EscapePlanner: world must be a usm_qp.World, got "
+                               f"{type(self.world).__name__}")
+        for name, low in (("radius", 0.0), ("distance", 0.0), ("forward", None)):
+            value = as_float(getattr(self, name), f"EscapePlanner: {name} [m]",
+                             gt=low, error=ControlError)
+            setattr(self, name, value)
 
     def clearance(self, point: np.ndarray) -> float:
         """Distance [m] from ``point`` to the nearest obstacle surface (Coal)."""

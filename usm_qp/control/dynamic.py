@@ -8,37 +8,91 @@ commanded wrench
 (eq. 3.6 without the unknown linearising term n, eq. 3.7 with the stabilising sign:
 the thesis' tilde convention would make K_p destabilising as printed). M11 comes from
 :class:`usm_qp.control.added_mass.BaseInertia` (CRBA plus added mass).
+
+Each takes its parameter object (:class:`DynamicParams`, :class:`PoseParams`), which is
+also the scenario table ``[control.dynamic]`` (and the gains of ``[control.pose]``). Gains
+are six numbers in [surge, sway, heave, roll, pitch, yaw] order; one number is repeated.
 """
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 import pinocchio as pin
+from pydantic import field_validator
 
-from usm_qp.errors import ConfigError
+from usm_qp.errors import ControlError
+from usm_qp.params import F, Params
+
+Vec6 = tuple[float, float, float, float, float, float]
 
 
-def _gain(name: str, value, size: int = 6) -> np.ndarray:
-    g = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
-    if not np.all(np.isfinite(g)) or np.any(g < 0.0):
-        raise ConfigError(f"{name} must be finite and >= 0, got {value!r}")
-    return g
+def _six(value):
+    """One gain for all six axes: a number is repeated (bools are left to be refused)."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_):
+        return (value,) * 6
+    return value
+
+
+def _nonnegative(value: tuple) -> tuple:
+    if any(v < 0.0 for v in value):
+        raise ValueError(f"every gain must be >= 0, got {list(value)}")
+    return value
+
+
+class DynamicParams(Params):
+    """Gains of the dynamic controller, thesis eq. 3.6-3.7 (stabilising sign)."""
+
+    error = ControlError
+
+    kp: Vec6 = F((1.0,) * 6, "K_p per [surge, sway, heave, roll, pitch, yaw] [1/s]")
+    ki: Vec6 = F((0.25,) * 6, "K_I per axis [1/s^2]")
+    integral_limit: float = F(1.0, "bound of each integrated velocity error [m, rad]", gt=0.0)
+
+    _broadcast = field_validator("kp", "ki", mode="before")(_six)
+
+    _gains = field_validator("kp", "ki")(_nonnegative)
+
+
+class PoseParams(Params):
+    """Gains and limits of the station-keeping pose loop V_r = K log6(T_b^-1 T_d)."""
+
+    error = ControlError
+
+    gain: Vec6 = F((0.5,) * 6, "pose loop gains [1/s]")
+    v_max: float = F(0.5, "linear velocity limit [m/s]", gt=0.0)
+    w_max: float = F(0.5, "angular velocity limit [rad/s]", gt=0.0)
+
+    _broadcast = field_validator("gain", mode="before")(_six)
+
+    _gains = field_validator("gain")(_nonnegative)
+
+
+def _params(value, kind: type[Params], owner: str, fields: dict):
+    """``value`` (a ``kind`` or None: the defaults) with the keyword ``fields`` applied."""
+    if value is None:
+        return kind(**fields)
+    if not isinstance(value, kind):
+        raise ControlError(f"{owner}: params must be a {kind.__name__}, got "
+                           f"{type(value).__name__}")
+    return value.replace(**fields) if fields else value
 
 
 class DynamicController:
     """Velocity-tracking base controller, thesis eq. 3.6-3.7 (stabilising sign).
 
-    ``kp`` [1/s] and ``ki`` [1/s^2] are diagonals (6,) in [surge, sway, heave, roll,
-    pitch, yaw]; ``integral_limit`` bounds each integrated velocity error [m, rad]
-    (anti-windup while the thrusters saturate).
+    ``params.kp`` [1/s] and ``params.ki`` [1/s^2] are the diagonals of K_p and K_I;
+    ``params.integral_limit`` bounds each integrated velocity error [m, rad] (anti-windup
+    while the thrusters saturate). Keyword fields (``DynamicController(kp=2.0)``) are
+    applied to ``params`` (or to the defaults).
     """
 
-    def __init__(self, kp=1.0, ki=0.0, integral_limit: float = 1.0):
-        self.kp = _gain("dynamic controller kp", kp)
-        self.ki = _gain("dynamic controller ki", ki)
-        if not integral_limit > 0.0:
-            raise ConfigError(f"integral_limit must be > 0, got {integral_limit}")
-        self.integral_limit = float(integral_limit)
+    def __init__(self, params: DynamicParams | None = None, **fields):
+        self.params = _params(params, DynamicParams, "DynamicController", fields)
+        self.kp = np.array(self.params.kp)
+        self.ki = np.array(self.params.ki)
+        self.integral_limit = self.params.integral_limit
         self.integral = np.zeros(6)
 
     def reset(self) -> None:
@@ -63,14 +117,14 @@ class PoseLoop:
     """Outer kinematic loop: V_r = K log6(T_b^-1 T_d), saturated (station keeping).
 
     The body-frame twist that would carry the base to the desired pose in one second,
-    scaled by ``gain`` (6,) [1/s] and limited to ``v_max`` [m/s] / ``w_max`` [rad/s].
+    scaled by ``params.gain`` (6,) [1/s] and limited to ``v_max`` [m/s] / ``w_max`` [rad/s];
+    keyword fields are applied to ``params`` (or to the defaults).
     """
 
-    def __init__(self, gain=0.5, v_max: float = 0.5, w_max: float = 0.5):
-        self.gain = _gain("pose loop gain", gain)
-        if not (v_max > 0.0 and w_max > 0.0):
-            raise ConfigError("pose loop: v_max and w_max must be > 0")
-        self.v_max, self.w_max = float(v_max), float(w_max)
+    def __init__(self, params: PoseParams | None = None, **fields):
+        self.params = _params(params, PoseParams, "PoseLoop", fields)
+        self.gain = np.array(self.params.gain)
+        self.v_max, self.w_max = self.params.v_max, self.params.w_max
 
     def reference(self, base: pin.SE3, desired: pin.SE3) -> np.ndarray:
         """V_r [v; w] in base axes from the base placement and the desired one."""

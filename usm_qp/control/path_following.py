@@ -11,86 +11,95 @@ Each control tick:
 4. the dynamic controller (eq. 3.6-3.7) and thrust allocation (eq. 3.13 or the QP).
 
 With the configuration controller off the joints hold their initial angles (straight in
-the thesis' 5.3.2 runs).
+the thesis' 5.3.2 runs). The run ends at the path's end when the guidance's
+``stop_at_end`` says so.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from usm_qp.control.added_mass import BaseInertia
 from usm_qp.control.allocation import ThrustAllocator
-from usm_qp.control.controllers import ControlOutput
+from usm_qp.control.controllers import Controller, ControlOutput, check_allocator, check_robot
 from usm_qp.control.dynamic import DynamicController
-from usm_qp.errors import ConfigError
+from usm_qp.errors import ControlError
 from usm_qp.guidance import LineOfSightGuidance, end_references
 from usm_qp.kinematics import Robot
+from usm_qp.params import F, Params
 from usm_qp.resolutions import Resolution
 from usm_qp.stack import Stack
 from usm_qp.tasks import FramePosition, JointPosture, JointsOnly
 
 
-@dataclass(frozen=True)
-class ConfigurationParams:
-    """Configuration controller parameters (thesis 4.1.2-4.1.3, table 5.1).
+class ConfigurationParams(Params):
+    """Configuration controller parameters (thesis 4.1.2-4.1.3, table 5.1)."""
 
-    ``curve_factor`` c_f (<= 0.5 per the thesis); ``front_length`` L_f and
-    ``rear_length`` L_r [m] (None: the straight distance from the base to the end
-    effector / rear tip); ``gain`` K_IK [1/s]; ``posture_gain`` [1/s] of the lower level
-    that pulls unused joint freedom back to straight.
+    error = ControlError
+
+    curve_factor: float = F(0.3, "curve factor c_f [-] (thesis: <= 0.5)", ge=0.0, le=1.0)
+    gain: float = F(0.5, "K_IK of the front and rear position tasks [1/s]", ge=0.0)
+    posture_gain: float = F(0.1, "gain of the lower posture level [1/s]", ge=0.0)
+    front_length: float | None = F(None, "L_f [m]; unset: the straight base-to-end-effector "
+                                   "distance", gt=0.0)
+    rear_length: float | None = F(None, "L_r [m]; unset: the straight base-to-rear distance",
+                                  gt=0.0)
+
+
+class PathFollowing(Controller):
+    """WLOS path following with an optional configuration controller (thesis fig. 4.1).
+
+    ``configuration`` None: the configuration controller is off (joints held).
     """
-
-    curve_factor: float = 0.3
-    front_length: float | None = None
-    rear_length: float | None = None
-    gain: float = 0.5
-    posture_gain: float = 0.1
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.curve_factor <= 1.0:
-            raise ConfigError(f"curve_factor must be in [0, 1], got {self.curve_factor}")
-        for name in ("front_length", "rear_length"):
-            value = getattr(self, name)
-            if value is not None and not value > 0:
-                raise ConfigError(f"{name} must be > 0, got {value}")
-
-
-class PathFollowing:
-    """WLOS path following with an optional configuration controller (thesis fig. 4.1)."""
 
     def __init__(self, robot: Robot, guidance: LineOfSightGuidance, dynamic: DynamicController,
                  allocator: ThrustAllocator, resolution: Resolution | None = None,
-                 configuration: ConfigurationParams | None = None, stop_at_end: bool = False):
+                 configuration: ConfigurationParams | None = None):
+        if not isinstance(guidance, LineOfSightGuidance):
+            raise ControlError(f"PathFollowing: guidance must be a LineOfSightGuidance, got "
+                               f"{type(guidance).__name__}")
+        if configuration is not None and not isinstance(configuration, ConfigurationParams):
+            raise ControlError(f"PathFollowing: configuration must be ConfigurationParams or "
+                               f"None, got {type(configuration).__name__}")
+        if resolution is not None and not isinstance(resolution, Resolution):
+            raise ControlError(f"PathFollowing: resolution must be a Resolution or None, got "
+                               f"{type(resolution).__name__}")
         if configuration is not None and resolution is None:
-            raise ConfigError("the configuration controller needs a resolution (srmtp or hqp)")
-        self.robot = robot
+            raise ControlError("PathFollowing: the configuration controller needs a "
+                               "resolution (SRMTP, HQP, ...)")
+        if not isinstance(dynamic, DynamicController):
+            raise ControlError(f"PathFollowing: dynamic must be a DynamicController, got "
+                               f"{type(dynamic).__name__}")
+        self.robot = check_robot(robot, "PathFollowing")
         self.guidance = guidance
         self.dynamic = dynamic
-        self.allocator = allocator
+        self.allocator = check_allocator(allocator, "PathFollowing")
         self.resolution = resolution
         self.configuration = configuration
         self.inertia = BaseInertia(robot)
         self.joint_ref: np.ndarray | None = None  # from the first q seen (the initial joints)
         self.last_guidance = None
         self._state = None  # one KinematicState, updated in place each tick
-        self.stop_at_end = stop_at_end
-        self.done = False  # read by the closed loop: the last waypoint has been passed
         if configuration is not None:
-            straight = robot.state(robot.neutral())
-            p_b = straight.position("base")
-            self.front_length = configuration.front_length or float(
-                np.linalg.norm(straight.position("end_effector") - p_b))
-            self.rear_length = configuration.rear_length or float(
-                np.linalg.norm(straight.position("rear") - p_b))
-            self.front = FramePosition(robot, "end_effector", straight.position("end_effector"),
-                                       gain=configuration.gain, name="front")
-            self.rear = FramePosition(robot, "rear", straight.position("rear"),
-                                      gain=configuration.gain, name="rear")
-            posture = JointPosture(robot, gain=configuration.posture_gain)
-            self.stack = Stack([[JointsOnly(self.front), JointsOnly(self.rear)], posture])
+            self._configuration_tasks(configuration)
+
+    def _configuration_tasks(self, c: ConfigurationParams) -> None:
+        """Front and rear position tasks on the joints (eq. 4.13), posture below."""
+        robot = self.robot
+        straight = robot.state(robot.neutral())
+        p_b = straight.position("base")
+        self.front_length = c.front_length or float(
+            np.linalg.norm(straight.position("end_effector") - p_b))
+        self.rear_length = c.rear_length or float(
+            np.linalg.norm(straight.position("rear") - p_b))
+        self.front = FramePosition(robot, "end_effector", straight.position("end_effector"),
+                                   gain=c.gain, name="front")
+        self.rear = FramePosition(robot, "rear", straight.position("rear"), gain=c.gain,
+                                  name="rear")
+        posture = JointPosture(robot, gain=c.posture_gain)
+        self.stack = Stack([[JointsOnly(self.front), JointsOnly(self.rear)], posture])
 
     def _configuration_step(self, state, v_los: np.ndarray, dt: float) -> None:
         """Resolve the front/rear tasks (eq. 4.14-4.15), integrate the joint references."""
@@ -112,7 +121,7 @@ class PathFollowing:
         t1 = time.perf_counter()
         g = self.guidance.update(state.position("base"), state.rotation("base"))
         self.last_guidance = g
-        self.done = self.stop_at_end and g.finished
+        self.done = self.guidance.params.stop_at_end and g.finished
         if self.configuration is not None:
             self._configuration_step(state, g.v_los, dt)
         tau_c = self.dynamic.wrench(M11, zeta[:6], g.V_ref, np.zeros(6), dt)
@@ -123,3 +132,13 @@ class PathFollowing:
                   "allocation": t3 - t2}
         return ControlOutput(thrust=result.u, joint_ref=self.joint_ref.copy(), V_r=g.V_ref,
                              tau_c=tau_c, allocation=result, timing=timing)
+
+    def diagnostics(self) -> dict:
+        """Resolution and allocator diagnostics, whether the path's end was passed,
+        whether the configuration controller ran, and the segments whose switch distance
+        the guidance clamped."""
+        finished = self.last_guidance is not None and self.last_guidance.finished
+        return super().diagnostics() | {
+            "path_finished": bool(finished),
+            "configuration_controller": self.configuration is not None,
+            "switch_distance_clamped": list(self.guidance.clamped)}

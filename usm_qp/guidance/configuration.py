@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from usm_qp.errors import ConfigError
+from usm_qp.checks import as_float
+from usm_qp.errors import GuidanceError
 
 PARALLEL_TOL = 1e-9  # |e_1 x v| below this: LOS along the body, no bending
 
@@ -20,8 +21,8 @@ def end_references(p_base: np.ndarray, R_base: np.ndarray, v_los_world: np.ndarr
                    curve_factor: float, front_length: float, rear_length: float
                    ) -> tuple[np.ndarray, np.ndarray]:
     """World-frame references p_f,d and p_r,d for the front and rear ends (eq. 4.7-4.9)."""
-    if not 0.0 <= curve_factor <= 1.0:
-        raise ConfigError(f"curve_factor must be in [0, 1], got {curve_factor}")
+    curve_factor = as_float(curve_factor, "end_references: curve_factor", ge=0.0, le=1.0,
+                            error=GuidanceError)
     e1 = np.array([1.0, 0.0, 0.0])
     v = R_base.T @ np.asarray(v_los_world, dtype=float)  # LOS vector in the base frame
     k = np.cross(e1, v)  # eq. 4.7

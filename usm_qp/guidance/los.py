@@ -6,19 +6,95 @@ position on it comes within ``switch_distance`` of the segment's end waypoint (a
 is never skipped), then moves to segment k+1; it never switches backwards. On the last
 segment it keeps following the line past the final waypoint and reports ``finished``
 once the along-track position passes it.
+
+A switch distance at least as long as a segment (other than the last; after a turn
+sharper than 90 deg, somewhat shorter already: :func:`switch_distance_bounds`) would move
+the guidance past that segment before the base reaches it: the segment would never be
+tracked. On every segment the switch distance is therefore at most 90 % of what the
+segment allows (:func:`segment_switch_distances`); where that clamps the one given,
+:class:`LineOfSightGuidance` warns (:class:`GuidanceWarning`) naming the waypoints and
+lists the segments in ``clamped``.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from usm_qp.errors import ConfigError
+from usm_qp.errors import GuidanceError
 from usm_qp.guidance.path import WaypointPath
+from usm_qp.params import F, Params
 
 UPRIGHT_ROLL = np.pi  # thesis 4.1.1: zero roll for a z-down body in a z-up world
+
+
+class GuidanceParams(Params):
+    """WLOS parameters (thesis eq. 4.1-4.6, table 5.1)."""
+
+    error = GuidanceError
+
+    lookahead: float = F(3.0, "look-ahead distance Delta [m]", gt=0.0)
+    surge_speed: float = F(0.5, "constant surge reference u_r [m/s]", gt=0.0)
+    switch_distance: float = F(1.0, "along-track acceptance before a waypoint [m]; clamped "
+                               "on a segment too short for it", ge=0.0)
+    attitude_gain: float = F(1.0, "gain on the attitude error log3(R~) [1/s]", gt=0.0)
+    stop_at_end: bool = F(True, "end the run once the last waypoint is passed")
+
+
+CLAMP_FRACTION = 0.9  # a clamped switch distance: this fraction of the segment's bound
+
+
+class GuidanceWarning(UserWarning):
+    """The guidance changed a parameter it was given (a clamped switch distance)."""
+
+
+def switch_distance_bounds(path: WaypointPath) -> np.ndarray:
+    """Per segment k, the bound b_k [m] on one switch distance s for every segment: with
+    s < b_k segment k is not skipped (inf for the last segment, which never switches).
+
+    For a base on the path, segment k is followed only if L_k > s (1 + max(0,
+    -cos theta_k)), theta_k the turn at its start waypoint (0 for the first segment):
+    the guidance switches to it s before waypoint k, where the base's along-track
+    position on it is -s cos theta_k, and leaves it at L_k - s. A turn sharper than
+    90 deg thus needs a longer segment after it.
+    """
+    lengths = path.segment_lengths
+    n = np.diff(path.waypoints, axis=0) / lengths[:, None]
+    cos_turn = np.r_[1.0, np.sum(n[1:] * n[:-1], axis=1)]  # cos theta_k, k = 0..S-1
+    bounds = lengths / (1.0 + np.maximum(0.0, -cos_turn))
+    bounds[-1] = np.inf
+    return bounds
+
+
+def segment_switch_distances(path: WaypointPath, switch_distance: float
+                             ) -> tuple[np.ndarray, tuple[int, ...]]:
+    """The switch distance s_k used on each segment [m] and the segments where it is
+    clamped: ``switch_distance``, at most CLAMP_FRACTION of the segment's bound b_k
+    (:func:`switch_distance_bounds`) and, before a turn sharper than 90 deg, of the next
+    segment's b_(k+1) too. Segment k is then followed for a while: it is entered with the
+    base s_(k-1) |cos theta_k| along it (only for theta_k > 90 deg) and left at
+    L_k - s_k, and s_k + s_(k-1) max(0, -cos theta_k) <= CLAMP_FRACTION L_k < L_k."""
+    bounds = switch_distance_bounds(path)
+    n = np.diff(path.waypoints, axis=0) / path.segment_lengths[:, None]
+    sharp_next = np.r_[np.sum(n[1:] * n[:-1], axis=1) < 0.0, False]  # theta_(k+1) > 90
+    next_bound = np.where(sharp_next, np.r_[bounds[1:], np.inf], np.inf)
+    limits = CLAMP_FRACTION * np.minimum(bounds, next_bound)
+    clamped = tuple(int(k) for k in np.flatnonzero(switch_distance > limits))
+    return np.minimum(switch_distance, limits), clamped
+
+
+def _clamp_warning(path: WaypointPath, switch_distance: float, clamped, used) -> str:
+    """The waypoints of the clamped segments, in words (the first three)."""
+    w = np.round(path.waypoints, 3)
+    parts = [f"waypoint {k} {w[k].tolist()} to {k + 1} {w[k + 1].tolist()}: "
+             f"{used[k]:.3f} m" for k in clamped[:3]]
+    more = f" and {len(clamped) - 3} more" if len(clamped) > 3 else ""
+    return (f"switch_distance {switch_distance:g} m is too long for {len(clamped)} "
+            f"segment(s), clamped to {CLAMP_FRACTION:.0%} of what each allows: "
+            + "; ".join(parts) + more)
 
 
 def los_vector(p_base: np.ndarray, a: np.ndarray, n: np.ndarray, lookahead: float) -> np.ndarray:
@@ -58,26 +134,30 @@ class LineOfSightGuidance:
 
     Reference rates come from the attitude error R~ = (R_b^I)^T R_d^I (eq. 4.5) as
     ``attitude_gain * log3(R~)``: to first order these are the Euler angles the thesis
-    extracts from R~ (unit gain), but they stay well defined for large errors.
+    extracts from R~ (unit gain), but they stay well defined for large errors. Keyword
+    fields (``lookahead=2.0``) are applied to ``params`` (or to the defaults).
     """
 
-    def __init__(self, path: WaypointPath, lookahead: float, surge_speed: float,
-                 switch_distance: float = 1.0, attitude_gain: float = 1.0):
-        for name, value in (("lookahead", lookahead), ("surge_speed", surge_speed)):
-            if not np.isfinite(value) or value <= 0:
-                raise ConfigError(f"guidance.{name} must be > 0, got {value}")
-        if not np.isfinite(switch_distance) or switch_distance < 0:
-            raise ConfigError(f"guidance.switch_distance must be >= 0, got {switch_distance}")
-        if not np.isfinite(attitude_gain) or attitude_gain <= 0:
-            raise ConfigError(f"guidance.attitude_gain must be > 0, got {attitude_gain}")
+    def __init__(self, path: WaypointPath, params: GuidanceParams | None = None, **fields):
+        if not isinstance(path, WaypointPath):
+            raise GuidanceError(f"LineOfSightGuidance: path must be a WaypointPath, got "
+                                f"{type(path).__name__}")
+        if params is not None and not isinstance(params, GuidanceParams):
+            raise GuidanceError(f"LineOfSightGuidance: params must be a GuidanceParams, got "
+                                f"{type(params).__name__}")
+        if params is None:
+            params = GuidanceParams(**fields)
+        self.params = params.replace(**fields) if fields else params
         self.path = path
-        self.lookahead = float(lookahead)
-        self.surge_speed = float(surge_speed)
-        self.switch_distance = float(switch_distance)
-        self.attitude_gain = float(attitude_gain)
+        s = self.params.switch_distance
+        self.switch_distances, self.clamped = segment_switch_distances(path, s)
+        if self.clamped:
+            warnings.warn(_clamp_warning(path, s, self.clamped, self.switch_distances),
+                          GuidanceWarning, stacklevel=2)
         self.segment = 0
 
     def reset(self) -> None:
+        """Back to the first segment."""
         self.segment = 0
 
     def _advance(self, p_base: np.ndarray) -> float:
@@ -86,7 +166,7 @@ class LineOfSightGuidance:
             a, n, length = self.path.segment(self.segment)
             along = float((p_base - a) @ n)
             last = self.segment == self.path.n_segments - 1
-            if last or along < length - self.switch_distance:
+            if last or along < length - self.switch_distances[self.segment]:
                 return along
             self.segment += 1
 
@@ -95,10 +175,10 @@ class LineOfSightGuidance:
         p_base = np.asarray(p_base, dtype=float)
         along = self._advance(p_base)
         a, n, length = self.path.segment(self.segment)
-        v = los_vector(p_base, a, n, self.lookahead)
+        v = los_vector(p_base, a, n, self.params.lookahead)
         R_d = desired_rotation(v)
-        omega = self.attitude_gain * pin.log3(R_base.T @ R_d)
-        V_ref = np.r_[self.surge_speed, 0.0, 0.0, omega]
+        omega = self.params.attitude_gain * pin.log3(R_base.T @ R_d)
+        V_ref = np.r_[self.params.surge_speed, 0.0, 0.0, omega]
         last = self.segment == self.path.n_segments - 1
         rel = a - p_base
         cross = float(np.linalg.norm(rel - (rel @ n) * n))

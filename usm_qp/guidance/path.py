@@ -6,39 +6,42 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usm_qp.errors import ConfigError
+from usm_qp.checks import as_matrix
+from usm_qp.errors import GuidanceError
 
 MIN_SEGMENT_LENGTH = 1e-6  # [m]; shorter segments are repeated waypoints
 
 
 @dataclass(frozen=True)
 class WaypointPath:
-    """A polyline through waypoints (N x 3, world frame [m]); N >= 2, no repeats."""
+    """A polyline through waypoints (N x 3, world frame [m]); N >= 2, no repeats.
+
+    Bad waypoints (not N x 3, NaN/inf, fewer than two, a repeated point) raise
+    :class:`~usm_qp.errors.GuidanceError` naming them.
+    """
 
     waypoints: np.ndarray
 
     def __post_init__(self) -> None:
-        w = np.asarray(self.waypoints, dtype=float)
-        if w.ndim != 2 or w.shape[1] != 3:
-            raise ConfigError(f"waypoints must be a list of [x, y, z] points, got shape {w.shape}")
+        w = as_matrix(self.waypoints, "waypoints", (None, 3), error=GuidanceError)
         if len(w) < 2:
-            raise ConfigError(f"a path needs at least two waypoints, got {len(w)}")
-        if not np.all(np.isfinite(w)):
-            raise ConfigError("waypoints contain NaN or inf")
+            raise GuidanceError(f"a path needs at least two waypoints, got {len(w)}")
         lengths = np.linalg.norm(np.diff(w, axis=0), axis=1)
         repeated = np.flatnonzero(lengths < MIN_SEGMENT_LENGTH)
         if repeated.size:
             i = int(repeated[0])
-            raise ConfigError(f"waypoints {i} and {i + 1} are the same point {w[i].tolist()}")
+            raise GuidanceError(f"waypoints {i} and {i + 1} are the same point {w[i].tolist()}")
         w.setflags(write=False)
         object.__setattr__(self, "waypoints", w)
 
     @property
     def n_segments(self) -> int:
+        """Number of straight segments (waypoints - 1)."""
         return len(self.waypoints) - 1
 
     @property
     def segment_lengths(self) -> np.ndarray:
+        """Length of each segment [m]."""
         return np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1)
 
     @property
@@ -48,13 +51,17 @@ class WaypointPath:
 
     def segment(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
         """Start point a, unit direction n and length of segment k (the line l = a + c n)."""
+        if not (isinstance(k, int | np.integer) and 0 <= k < len(self.waypoints) - 1):
+            raise GuidanceError(f"segment: k must be an integer in 0..{self.n_segments - 1}, "
+                                f"got {k!r}")
         a, b = self.waypoints[k], self.waypoints[k + 1]
         length = float(np.linalg.norm(b - a))
         return a, (b - a) / length, length
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """Shortest distance [m] from each point (M x 3, or one point) to the polyline."""
-        p = np.atleast_2d(np.asarray(points, dtype=float))
+        p = np.atleast_2d(as_matrix(np.atleast_2d(points), "distance: points", (None, 3),
+                                    error=GuidanceError))
         a = self.waypoints[:-1]  # (S, 3)
         d = np.diff(self.waypoints, axis=0)
         rel = p[:, None, :] - a[None, :, :]  # (M, S, 3)

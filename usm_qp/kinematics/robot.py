@@ -1,8 +1,9 @@
 """The USM model on Pinocchio: forward kinematics, geometric Jacobians, thruster matrix.
 
-The MJCF in ``robots/`` is the single source of truth; MuJoCo simulates it and
-Pinocchio reads it here. Configurations ``q`` are Pinocchio's (base position, base
-quaternion x y z w, joint angles) and velocities are the thesis' system velocity
+The MJCF is the single source of truth; MuJoCo simulates it and Pinocchio reads it here.
+Its USM contract (modules, thrusters, servos, frames: docs/robot.md) is checked on load
+by :mod:`usm_qp.kinematics.layout`. Configurations ``q`` are Pinocchio's (base position,
+base quaternion x y z w, joint angles) and velocities are the thesis' system velocity
 zeta = [v_b^b; w_b^b; qdot] (eq. 2.4), which is Pinocchio's ``v``.
 
 :class:`Robot` is the immutable description; :class:`KinematicState` is one tick's
@@ -12,8 +13,7 @@ kinematics, computed once and shared by every task (model apart from data).
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from collections.abc import Mapping
 from functools import cached_property
 from pathlib import Path
 from typing import Literal
@@ -21,82 +21,88 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from usm_qp.errors import FrameNotFound, ModelError
+from usm_qp.errors import FrameNotFound, ModelError, ParameterError, StateError
+from usm_qp.kinematics.contract import read_layout
+from usm_qp.kinematics.layout import CAP_ROLES, ROLES, Layout, Module, compile_mjcf
 
-REQUIRED_SITES = ("base", "end_effector", "rear", "cap_e", "cap_b", "cap_r")
+__all__ = ["ROLES", "UPRIGHT_QUAT_XYZW", "KinematicState", "Module", "Robot"]
+
 Reference = Literal["local", "world"]
 _REFERENCES = {"local": pin.ReferenceFrame.LOCAL, "world": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED}
 # upright: body z down in a z-up world, a rotation of pi about world x (thesis 4.1.1)
 UPRIGHT_QUAT_XYZW = np.array([1.0, 0.0, 0.0, 0.0])
 
 
-@dataclass(frozen=True)
-class Module:
-    """One rigid module of the USM: its body, joint frame and collision cylinder [m]."""
-
-    index: int
-    name: str
-    joint_frame: str  # name of the body frame in Pinocchio
-    length: float  # [m]
-    radius: float  # [m]
-    mass: float  # [kg]
-
-
-def _site_names(root: ET.Element) -> list[str]:
-    return [s.get("name") for s in root.iter("site") if s.get("name")]
-
-
-def _read_mjcf(path: Path) -> ET.Element:
-    if not path.is_file():
-        raise ModelError(f"{path}: robot description not found")
+def _pinocchio(path: Path) -> tuple[pin.Model, pin.GeometryModel]:
     try:
-        return ET.parse(path).getroot()
-    except ET.ParseError as e:
-        raise ModelError(f"{path}: malformed MJCF ({e})") from e
+        model = pin.buildModelFromMJCF(str(path))
+        geometry = pin.buildGeomFromMJCF(model, str(path), pin.GeometryType.COLLISION)
+    except Exception as e:  # Pinocchio raises bare RuntimeError/ValueError on bad MJCF
+        raise ModelError(f"{path}: Pinocchio cannot read this MJCF ({e})") from e
+    if model.njoints < 2 or model.joints[1].shortname() != "JointModelFreeFlyer":
+        raise ModelError(f"{path}: the root body must carry a free joint (the base)")
+    return model, geometry
+
+
+def _check_agreement(model: pin.Model, geometry: pin.GeometryModel, layout: Layout,
+                     path: Path) -> None:
+    """Pinocchio reads the modules as MuJoCo does: same geoms, same masses."""
+    geoms = {o.name for o in geometry.geometryObjects}
+    for module in layout.modules:
+        if module.name not in geoms:
+            raise ModelError(f"{path}: Pinocchio has no collision geom {module.name!r}")
+        joint = model.frames[model.getFrameId(module.body, pin.FrameType.BODY)].parentJoint
+        mass = model.inertias[joint].mass
+        if not math.isclose(mass, module.mass, rel_tol=1e-9, abs_tol=1e-12):
+            raise ModelError(f"{path}: body {module.body!r}: MuJoCo's mass {module.mass:g} kg "
+                             f"differs from Pinocchio's {mass:g} kg (give it an <inertial>)")
 
 
 class Robot:
     """An underwater swimming manipulator read from MJCF by Pinocchio (thesis ch. 2).
 
-    Frames are the MJCF sites: ``base`` (centre-module CM, F_b), ``end_effector``
-    (F_e), ``rear``, ``thruster_1..m`` (x axis = thrust direction, F_tj) and the
-    collision-avoidance points ``cap_e``, ``cap_b``, ``cap_r``.
+    Frames are the MJCF sites, by their own names and by role (``base`` = F_b,
+    ``end_effector`` = F_e, ``rear``, and the collision-avoidance points ``cap_e``,
+    ``cap_b``, ``cap_r`` of thesis fig. 5.9; see :meth:`from_mjcf`). Thrusters are the
+    site-attached motors in actuator order (``thruster_names``: their sites, F_tj).
     """
 
-    def __init__(self, model: pin.Model, geometry: pin.GeometryModel, path: Path):
+    def __init__(self, model: pin.Model, geometry: pin.GeometryModel, path: Path,
+                 layout: Layout):
         self.model = model
         self.geometry = geometry
         self.path = path
+        self.layout = layout
         self._data = model.createData()
         self._frame_ids = {
             f.name: i for i, f in enumerate(model.frames) if f.type == pin.FrameType.OP_FRAME
         }
-        self.thruster_names = sorted(
-            (n for n in self._frame_ids if n.startswith("thruster_")),
-            key=lambda n: int(n.split("_")[1]),
-        )
+        self._lookup = dict(self._frame_ids)
+        self._lookup.update({role: self._frame_ids[site] for role, site in layout.roles.items()})
+        self.thruster_names = list(layout.thrusters.sites)
         self._thruster_ids = [self._frame_ids[n] for n in self.thruster_names]
-        self.modules = self._read_modules()
+        self._thruster_gear = layout.thrusters.gear.copy()
+        self.modules = list(layout.modules)
 
     @classmethod
-    def from_mjcf(cls, path: str | Path) -> Robot:
-        """Read a USM from an MJCF file; it must have the sites in REQUIRED_SITES and thrusters."""
+    def from_mjcf(cls, path: str | Path, frames: Mapping[str, str] | None = None) -> Robot:
+        """Read a USM from an MJCF file and check its contract (docs/robot.md).
+
+        ``frames`` maps roles (``base``, ``end_effector``, ``rear``, ``cap_e``,
+        ``cap_b``, ``cap_r``) to the file's own site names; a role missing from it is the
+        site of that name, and the CAPs default to the end effector, base and rear sites.
+        A role then names its site everywhere a frame name is taken.
+        """
+        if not isinstance(path, str | Path):
+            raise ModelError(f"Robot.from_mjcf: path must be a file path, got {path!r}")
+        if frames is not None and not isinstance(frames, Mapping):
+            raise ModelError(f"Robot.from_mjcf: frames must map roles to site names, got "
+                             f"{frames!r}")
         path = Path(path)
-        root = _read_mjcf(path)
-        sites = _site_names(root)
-        missing = [s for s in REQUIRED_SITES if s not in sites]
-        if not any(s.startswith("thruster_") for s in sites):
-            missing.append("thruster_1..m")
-        if missing:
-            raise ModelError(f"{path}: missing required sites: {', '.join(missing)}")
-        try:
-            model = pin.buildModelFromMJCF(str(path))
-            geometry = pin.buildGeomFromMJCF(model, str(path), pin.GeometryType.COLLISION)
-        except Exception as e:  # Pinocchio raises bare RuntimeError/ValueError on bad MJCF
-            raise ModelError(f"{path}: Pinocchio cannot read this MJCF ({e})") from e
-        if model.joints[1].shortname() != "JointModelFreeFlyer":
-            raise ModelError(f"{path}: the root body must carry a free joint (the base)")
-        return cls(model, geometry, path)
+        layout = read_layout(compile_mjcf(path), path, frames)
+        model, geometry = _pinocchio(path)
+        _check_agreement(model, geometry, layout, path)
+        return cls(model, geometry, path, layout)
 
     # -- description -----------------------------------------------------------------
     @property
@@ -111,16 +117,39 @@ class Robot:
 
     @property
     def n_joints(self) -> int:
+        """Number of joints n."""
         return self.model.nv - 6
 
     @property
     def n_thrusters(self) -> int:
+        """Number of thrusters m (columns of T(q))."""
         return len(self.thruster_names)
 
     @property
     def frame_names(self) -> list[str]:
-        """Names of every site frame, in model order."""
+        """Names of every site frame, in model order (roles are aliases of some of them)."""
         return list(self._frame_ids)
+
+    @property
+    def roles(self) -> dict[str, str]:
+        """Role -> site name (``base``, ``end_effector``, ``rear``, ``cap_e``, ...)."""
+        return dict(self.layout.roles)
+
+    @property
+    def cap_names(self) -> tuple[str, ...]:
+        """The collision-avoidance points CAP_e, CAP_b, CAP_r (thesis fig. 5.9), as frame
+        names (roles, resolved by :meth:`frame_id`)."""
+        return CAP_ROLES
+
+    @property
+    def rear_modules(self) -> tuple[str, ...]:
+        """Names of the modules behind the base (the rear chain), tail first."""
+        return self.layout.rear_modules
+
+    @property
+    def thrust_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) thrust [N] per thruster, from the MJCF's ctrlrange/forcerange."""
+        return self.layout.thrusters.lower.copy(), self.layout.thrusters.upper.copy()
 
     @cached_property
     def joint_names(self) -> list[str]:
@@ -142,32 +171,18 @@ class Robot:
         """Dry mass [kg]."""
         return float(sum(i.mass for i in self.model.inertias))
 
-    def frame_id(self, frame: str) -> int:
-        """Pinocchio frame index of a site; raises FrameNotFound listing valid names."""
-        try:
-            return self._frame_ids[frame]
-        except (KeyError, TypeError):
-            raise FrameNotFound(frame, self.frame_names) from None
+    @property
+    def total_volume(self) -> float:
+        """Displaced volume of every module [m^3] (docs/robot.md: explicit or the geoms')."""
+        return float(sum(m.volume for m in self.modules))
 
-    def _read_modules(self) -> list[Module]:
-        modules = []
-        for obj in self.geometry.geometryObjects:
-            shape = obj.geometry
-            if not obj.name.startswith("module_") or not hasattr(shape, "halfLength"):
-                continue
-            frame = self.model.frames[obj.parentFrame]
-            mass = self.model.inertias[obj.parentJoint].mass
-            modules.append(
-                Module(
-                    index=int(obj.name.split("_")[1]),
-                    name=obj.name,
-                    joint_frame=frame.name,
-                    length=2.0 * float(shape.halfLength),
-                    radius=float(shape.radius),
-                    mass=float(mass),
-                )
-            )
-        return sorted(modules, key=lambda m: m.index)
+    def frame_id(self, frame: str) -> int:
+        """Pinocchio frame index of a site or role; raises FrameNotFound listing valid names."""
+        try:
+            return self._lookup[frame]
+        except (KeyError, TypeError):
+            valid = self.frame_names + [r for r in ROLES if r not in self._frame_ids]
+            raise FrameNotFound(frame, valid) from None
 
     @property
     def total_length(self) -> float:
@@ -191,14 +206,26 @@ class Robot:
         return q
 
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
-        """Return q as a float array, raising ValueError on a wrong size or non-finite entry."""
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.nq,):
-            raise ValueError(f"configuration has shape {q.shape}, expected ({self.nq},)")
-        # q @ q is finite iff every entry is (unless it overflows: then check each entry)
-        if not math.isfinite(q @ q) and not np.all(np.isfinite(q)):
-            raise ValueError("configuration contains NaN or inf")
-        return q
+        """Return q as a float array, raising StateError on a wrong size or non-finite entry."""
+        return _checked(q, self.nq, "configuration")
+
+    def check_velocity(self, zeta: np.ndarray) -> np.ndarray:
+        """Return zeta as a float array, raising StateError on a wrong size or NaN/inf."""
+        return _checked(zeta, self.nv, "velocity zeta")
+
+    def integrate(self, q: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
+        """The configuration reached from q moving at constant zeta for dt [s].
+
+        zeta = [v_b^b; w_b^b; qdot] (thesis eq. 2.4) is a body-frame twist of the base
+        plus joint rates, integrated on the Lie group (Pinocchio's ``integrate``: the
+        base moves along exp(dt [v; w]) in SE(3), the joints by dt qdot).
+        """
+        q = self.check_configuration(q)
+        zeta = self.check_velocity(zeta)
+        if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating) \
+                or not math.isfinite(dt):
+            raise StateError(f"integrate: dt must be a finite number [s], got {dt!r}")
+        return pin.integrate(self.model, q, zeta * float(dt))
 
     def state(self, q: np.ndarray, out: KinematicState | None = None) -> KinematicState:
         """Compute forward kinematics and every joint Jacobian once for configuration q.
@@ -209,7 +236,7 @@ class Robot:
         if out is None:
             return KinematicState(self, q)
         if out.robot is not self:
-            raise ValueError("robot.state(q, out=...): out belongs to another robot")
+            raise StateError("robot.state(q, out=...): out belongs to another robot")
         return out.update(q)
 
     # -- one-shot conveniences (each computes a fresh state) ---------------------------
@@ -224,6 +251,19 @@ class Robot:
     def thruster_matrix(self, q: np.ndarray) -> np.ndarray:
         """Thruster configuration matrix T(q) = [B_1 ... B_m] (6 x m, thesis eq. 3.10-3.12)."""
         return self.state(q).thruster_matrix()
+
+
+def _checked(x, size: int, what: str) -> np.ndarray:
+    try:
+        x = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise StateError(f"{what} is not a numeric array ({e})") from None
+    if x.shape != (size,):
+        raise StateError(f"{what} has shape {x.shape}, expected ({size},)")
+    # x @ x is finite iff every entry is (unless it overflows: then check each entry)
+    if not math.isfinite(x @ x) and not np.all(np.isfinite(x)):
+        raise StateError(f"{what} contains NaN or inf")
+    return x
 
 
 class KinematicState:
@@ -298,7 +338,7 @@ class KinematicState:
         key = (frame_id, reference)
         if key not in self._jacobians:
             if reference not in _REFERENCES:
-                raise ValueError(f"reference must be 'local' or 'world', not {reference!r}")
+                raise ParameterError(f"reference must be 'local' or 'world', not {reference!r}")
             self._jacobians[key] = pin.getFrameJacobian(
                 self.robot.model, self.data, frame_id, _REFERENCES[reference]
             )
@@ -321,8 +361,11 @@ class KinematicState:
     def thruster_matrix(self) -> np.ndarray:
         """T(q) = [B_1 ... B_m]: base wrench per unit thrust (thesis eq. 3.9-3.12).
 
-        Column j is H J_g,tj^T [1, 0_5]^T: the base rows of the transposed thruster
-        Jacobian applied to a unit force along the thruster frame's x axis.
+        Column j is H J_g,tj^T g_j: the base rows of the transposed thruster Jacobian
+        applied to the actuator's gear g_j = [force; torque] per unit thrust in the
+        thruster frame (a motor along the site's x axis: g_j = [1, 0_5]).
         """
-        columns = [self.frame_jacobian(fid, "local")[0, :6] for fid in self.robot._thruster_ids]
+        robot = self.robot
+        columns = [gear @ self.frame_jacobian(fid, "local")[:, :6]
+                   for gear, fid in zip(robot._thruster_gear, robot._thruster_ids, strict=True)]
         return np.column_stack(columns)

@@ -1,39 +1,50 @@
-"""Render a run to MP4 (or GIF) with MuJoCo's offscreen renderer (``MUJOCO_GL=egl``).
+"""Render a run to MP4 with MuJoCo's offscreen renderer, streaming frames to the encoder.
 
-The path is drawn as red line segments in the 3D scene, obstacles are the scene's own
-geoms, and per-frame text (e.g. CAP distances) is written onto each frame with Pillow.
-MP4 needs the ``video`` extra (imageio-ffmpeg, which ships its own ffmpeg); without it a
-GIF is written instead and the caller is told.
+:class:`VideoRecorder` is an on-tick callback of the closed loop (and of a replay): every
+``1 / fps`` simulated seconds it renders the tick's state with the run's
+:class:`~usm_qp.reports.decorations.Decorations` (the path, the goal, the CAP spheres and
+their distance lines, as in the live viewer), writes the captions onto the frame with
+Pillow and hands the frame to ffmpeg at once (``imageio_ffmpeg.write_frames``): no frame
+is kept, so memory stays flat however long the run (docs/reliability.md). The camera
+follows the robot's base, the body of the model's free joint.
+
+Offscreen rendering uses ``MUJOCO_GL`` (``egl`` headless; see
+:mod:`usm_qp.reports.display`). MP4 needs imageio-ffmpeg (the ``video`` extra, which
+ships its own ffmpeg).
 """
 
 from __future__ import annotations
 
+import copy
+import functools
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
-from usm_qp.errors import UsmQpError
+from usm_qp.errors import ModelError, ParameterError
+from usm_qp.kinematics.mujoco_convert import q_from_qpos
+from usm_qp.reports.decorations import Decorations, add_path
+from usm_qp.reports.display import RenderingError
 
-PATH_RGBA = np.array([0.9, 0.1, 0.1, 1.0], dtype=np.float32)
-PATH_WIDTH = 3.0  # [px]
-
-
-def _add_path(scene, waypoints: np.ndarray) -> None:
-    import mujoco
-
-    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
-        if scene.ngeom >= scene.maxgeom:
-            return
-        geom = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
-                            np.eye(3).ravel(), PATH_RGBA)
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, PATH_WIDTH, a, b)
-        scene.ngeom += 1
+FPS = 10.0  # frames per simulated second of a run's video
+CAMERA_DISTANCE = 9.0  # [m] from the tracked base
+TIME_EPS = 1e-6  # [s] slack when a tick's time falls on a frame's
 
 
-def _annotate(frame: np.ndarray, lines: Sequence[str]) -> np.ndarray:
+def base_body(mj_model: mujoco.MjModel) -> int:
+    """The body of the model's (first) free joint: the robot's root module, its base."""
+    free = [j for j in range(mj_model.njnt)
+            if mj_model.jnt_type[j] == int(mujoco.mjtJoint.mjJNT_FREE)]
+    if not free:
+        raise ModelError("cannot render: the model has no free joint (no robot base)")
+    return int(mj_model.jnt_bodyid[free[0]])
+
+
+def annotate(frame: np.ndarray, lines: Sequence[str]) -> np.ndarray:
+    """The frame with ``lines`` written at its top left, white."""
     from PIL import Image, ImageDraw
 
     image = Image.fromarray(frame)
@@ -43,66 +54,139 @@ def _annotate(frame: np.ndarray, lines: Sequence[str]) -> np.ndarray:
     return np.asarray(image)
 
 
-def _writer(path: Path, fps: float, size: tuple[int, int]):
+def open_encoder(path: Path, fps: float, size: tuple[int, int]):
+    """A started imageio-ffmpeg frame writer for ``path`` (H.264 MP4), RGB frames of
+    ``size`` = (width, height)."""
     try:
         import imageio_ffmpeg
     except ImportError:
-        return None
-    return imageio_ffmpeg.write_frames(str(path), size=size, fps=fps, quality=7,
-                                       macro_block_size=8, ffmpeg_log_level="error")
+        raise RenderingError("video needs imageio-ffmpeg: pip install 'usm-qp[video]'") from None
+    writer = imageio_ffmpeg.write_frames(str(path), size=size, fps=fps, quality=7,
+                                         macro_block_size=8, ffmpeg_log_level="error")
+    writer.send(None)  # start ffmpeg
+    return writer
 
 
-def render_video(mj_model, qpos: np.ndarray, path: Path, *, fps: float = 20.0,
+def _check_size(fps: float, width: int, height: int) -> None:
+    if not (isinstance(fps, int | float) and 0 < fps < 1000):
+        raise ParameterError(f"video fps must be a number in (0, 1000), got {fps!r}")
+    for what, v in (("width", width), ("height", height)):
+        if not (isinstance(v, int) and 16 <= v <= 4096 and v % 8 == 0):
+            raise ParameterError(f"video {what} must be a multiple of 8 in 16..4096 "
+                                 f"pixels, got {v!r}")
+
+
+class FrameRenderer:
+    """Offscreen frames of a model's states, the camera following ``track_body`` (default
+    the base). Works on its own copy of the model (brighter headlight)."""
+
+    def __init__(self, mj_model: mujoco.MjModel, width: int = 640, height: int = 480, *,
+                 track_body: str | None = None, distance: float = CAMERA_DISTANCE):
+        _check_size(1.0, width, height)
+        self.model = copy.deepcopy(mj_model)
+        try:
+            self.body = base_body(self.model) if track_body is None else \
+                self.model.body(track_body).id
+        except KeyError:
+            raise ModelError(f"video: no body {track_body!r} to track") from None
+        vis = self.model.vis
+        vis.global_.offwidth = max(vis.global_.offwidth, width)
+        vis.global_.offheight = max(vis.global_.offheight, height)
+        vis.headlight.ambient[:], vis.headlight.diffuse[:] = 0.45, 0.7  # brighter
+        try:
+            self.renderer = mujoco.Renderer(self.model, height, width)
+        except Exception as e:  # no GL context: say so in one line
+            raise RenderingError(f"cannot render video (MUJOCO_GL="
+                                 f"{os.environ.get('MUJOCO_GL', 'unset')}): {e}") from e
+        self.data = mujoco.MjData(self.model)
+        self.camera = mujoco.MjvCamera()  # a free camera re-aimed at the body every frame
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.distance, self.camera.elevation, self.camera.azimuth = distance, -35.0, 120.0
+
+    def render(self, qpos: np.ndarray, draw: Callable[[mujoco.MjvScene], None] | None = None,
+               lines: Sequence[str] = ()) -> np.ndarray:
+        """The RGB frame (height x width x 3) of ``qpos`` (MuJoCo order); ``draw`` adds
+        geoms to the scene, ``lines`` are written on the frame."""
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self.data)
+        self.camera.lookat[:] = self.data.xpos[self.body]
+        self.renderer.update_scene(self.data, self.camera)
+        if draw is not None:
+            draw(self.renderer.scene)
+        frame = self.renderer.render()
+        return np.ascontiguousarray(annotate(frame, lines) if lines else frame)
+
+    def close(self) -> None:
+        """Free the GL context."""
+        self.renderer.close()
+
+
+class VideoRecorder:
+    """On-tick callback writing a frame every ``1 / fps`` simulated seconds (from the
+    first tick on) to the MP4 ``path``, streamed (module docstring). :meth:`close`
+    finishes the file; :meth:`abort` removes it."""
+
+    name = "video"
+
+    def __init__(self, mj_model: mujoco.MjModel, path: Path,
+                 decorations: Decorations | None = None, *, fps: float = FPS,
+                 width: int = 640, height: int = 480, distance: float = CAMERA_DISTANCE):
+        _check_size(fps, width, height)
+        self.path, self.fps, self.decorations = Path(path), float(fps), decorations
+        self.frames, self._t0 = 0, None
+        self.renderer = FrameRenderer(mj_model, width, height, distance=distance)
+        try:
+            self.writer = open_encoder(self.path, self.fps, (width, height))
+        except BaseException:
+            self.renderer.close()
+            raise
+
+    def __call__(self, tick) -> None:
+        """Render and stream the tick's state when a frame is due (never stops a run)."""
+        if self._t0 is None:
+            self._t0 = tick.t
+        elif tick.t < self._t0 + self.frames / self.fps - TIME_EPS:
+            return
+        qpos = tick.sim.data.qpos
+        draw, lines = None, ()
+        if self.decorations is not None:
+            overlay = self.decorations.measure(q_from_qpos(qpos), tick.t)
+            draw, lines = functools.partial(self.decorations.draw, overlay=overlay), overlay.lines
+        self.writer.send(self.renderer.render(qpos, draw, lines))
+        self.frames += 1
+
+    def close(self) -> Path:
+        """Finish the video file; returns its path."""
+        self.renderer.close()
+        self.writer.close()
+        return self.path
+
+    def abort(self) -> None:
+        """Stop without a video: close the encoder and remove the partial file."""
+        self.renderer.close()
+        try:
+            self.writer.close()
+        finally:
+            self.path.unlink(missing_ok=True)
+
+
+def render_video(mj_model: mujoco.MjModel, qpos: np.ndarray, path: Path, *, fps: float = 20.0,
                  width: int = 640, height: int = 480, waypoints: np.ndarray | None = None,
                  captions: Sequence[Sequence[str]] | None = None,
-                 track_body: str = "module_4", distance: float = 9.0) -> Path:
-    """Render frames of ``qpos`` (F x nq, MuJoCo order) to ``path`` (.mp4, or .gif fallback).
-
-    Returns the path written (the suffix says which format was used).
-    """
-    import mujoco
-
-    os.environ.setdefault("MUJOCO_GL", "egl")
+                 track_body: str | None = None, distance: float = CAMERA_DISTANCE) -> Path:
+    """Render the states ``qpos`` (F x nq, MuJoCo order) to the MP4 ``path``, one frame
+    each, streamed; ``waypoints`` (W x 3) drawn as the path, ``captions[k]`` written on
+    frame k. The camera follows ``track_body``, by default the robot's base."""
+    _check_size(fps, width, height)
+    renderer = FrameRenderer(mj_model, width, height, track_body=track_body,
+                             distance=distance)
+    draw = None if waypoints is None else \
+        functools.partial(add_path, waypoints=np.asarray(waypoints, dtype=float))
     try:
-        renderer = mujoco.Renderer(mj_model, height, width)
-    except Exception as e:  # no GL context: say so in one line
-        raise UsmQpError(f"cannot render video (MUJOCO_GL={os.environ['MUJOCO_GL']}): {e}") from e
-    data = mujoco.MjData(mj_model)
-    headlight = mj_model.vis.headlight
-    saved = (headlight.ambient.copy(), headlight.diffuse.copy())
-    headlight.ambient[:], headlight.diffuse[:] = 0.45, 0.7  # brighter than MuJoCo's default
-    camera = mujoco.MjvCamera()  # a free camera re-aimed at the tracked body every frame
-    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-    body = mj_model.body(track_body).id
-    camera.distance, camera.elevation, camera.azimuth = distance, -35.0, 120.0
-    frames = []
-    for k, qp in enumerate(np.asarray(qpos)):
-        data.qpos[:] = qp
-        mujoco.mj_kinematics(mj_model, data)
-        camera.lookat[:] = data.xpos[body]
-        renderer.update_scene(data, camera)
-        if waypoints is not None:
-            _add_path(renderer.scene, np.asarray(waypoints, dtype=float))
-        frame = renderer.render()
-        if captions is not None:
-            frame = _annotate(frame, captions[k])
-        frames.append(frame)
-    renderer.close()
-    headlight.ambient[:], headlight.diffuse[:] = saved
-    path = Path(path)
-    writer = None
-    if path.suffix != ".gif":
-        writer = _writer(path.with_suffix(".mp4"), fps, (width, height))
-    if writer is not None:
-        writer.send(None)
-        for frame in frames:
-            writer.send(np.ascontiguousarray(frame))
+        writer = open_encoder(Path(path), fps, (width, height))
+        for k, qp in enumerate(np.asarray(qpos)):
+            writer.send(renderer.render(qp, draw, captions[k] if captions is not None else ()))
         writer.close()
-        return path.with_suffix(".mp4")
-    from PIL import Image
-
-    gif = path.with_suffix(".gif")
-    images = [Image.fromarray(f) for f in frames]
-    images[0].save(gif, save_all=True, append_images=images[1:], duration=int(1000 / fps),
-                   loop=0)
-    return gif
+    finally:
+        renderer.close()
+    return Path(path)

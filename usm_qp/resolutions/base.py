@@ -1,13 +1,14 @@
-"""What every resolution returns: zeta and per-level diagnostics (STYLE rule 6).
+"""What every resolution is and returns: zeta, per-level diagnostics, counters.
 
-Solver faults (docs/reliability.md): a resolution may carry a fallback chain of other
-resolutions (:meth:`Resolution.set_fallback`). A tick then tries them in order: an
-attempt whose back-end raises :class:`~usm_qp.solvers.QPSolveError` ("error" or "no
-solution") or whose answer takes longer than ``time_budget_s`` ("over budget") is
-recorded and the next one solves the same levels; the last one always answers. The
-result's ``info["fallbacks"]`` lists ``(back-end, reason)`` per rejected attempt and
-``info["solved_by"]`` the one that produced zeta. Without a chain the hot path is the
-plain ``_solve``.
+A :class:`Resolution` turns a stack's rows (:class:`~usm_qp.stack.StackRows`) into a
+reference velocity zeta (thesis eq. 3.5 or a QP cascade) and returns a
+:class:`Solution`: zeta, one :class:`LevelReport` per level, and the levels whose QP the
+back-end did not solve with what answered them instead (:class:`Degradation`). Every
+resolution also counts what happened since it was built, read with
+:meth:`Resolution.diagnostics` (the one interface metrics read).
+
+Adding a resolution (docs/architecture.md): subclass Resolution, call
+``super().__init__()``, give ``name`` and implement :meth:`Resolution._solve`.
 """
 
 from __future__ import annotations
@@ -20,9 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usm_qp.errors import TaskError
-from usm_qp.solvers import QPSolveError
-from usm_qp.stack import LevelRows, Stack
+from usm_qp.errors import QPSolveError, ResolutionError, TaskError
+from usm_qp.stack import Stack, StackRows
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,8 @@ class LevelReport:
     at or beyond a bound. ``rank``: degrees of freedom the level used (rank of its
     equality / activated rows projected into the null space the levels above left).
     ``slacked``: the level could not be met exactly (residual > tolerance), e.g. an
-    infeasible or conflicting level. ``status``: "ok", "slacked" or "solver_failed".
+    infeasible or conflicting level. ``status``: "ok", "slacked", or "recovered" (the
+    back-end did not solve the level's QP: :attr:`Solution.degraded` says what did).
     """
 
     name: str
@@ -52,20 +53,50 @@ class LevelReport:
         return self.slacked
 
 
+@dataclass(frozen=True)
+class Degradation:
+    """A level (or a whole attempt) that its back-end did not solve, and what did.
+
+    ``level``: the level's index (None: the whole attempt, e.g. "over budget");
+    ``backend``: the back-end (or resolution label) that failed; ``reason``: "error",
+    "no solution", "invalid answer" (NaN, or a point violating its own constraints) or
+    "over budget"; ``recovery``: what answered instead ("cold retry", another back-end's
+    name, "activation" for the thesis' eq. 4.19 rule on the level's QP, or the next
+    entry of a :class:`~usm_qp.resolutions.fallback.Fallback`).
+    """
+
+    level: int | None
+    name: str
+    backend: str
+    reason: str
+    recovery: str
+
+
+class LevelQPError(QPSolveError):
+    """A level's QP that its back-end failed, raised instead of recovering
+    (``solve_levels(..., recover=False)``, as a Fallback chain asks)."""
+
+    def __init__(self, message: str, reason: str, level: int, name: str):
+        super().__init__(message, reason)
+        self.level, self.name = level, name
+
+
 class Solution:
     """A resolution's output: reference system velocity zeta_r and per-level reports.
 
     ``levels`` (one :class:`LevelReport` per level) is computed on first access, so a
-    control loop that only reads ``zeta`` does not pay for the diagnostics.
+    control loop that only reads ``zeta`` does not pay for the diagnostics. ``degraded``
+    lists the levels whose QP the back-end did not solve (empty: none).
     """
 
     def __init__(self, zeta: np.ndarray, levels, resolution: str, time_s: float,
-                 info: dict | None = None):
+                 info: dict | None = None, degraded: tuple[Degradation, ...] = ()):
         self.zeta = zeta  # (nv,) = [v_b^b; w_b^b; qdot]
         self._levels = levels  # list[LevelReport] or a callable returning it
         self.resolution = resolution
         self.time_s = time_s  # solve time [s], without building the rows or the reports
         self.info = {} if info is None else info
+        self.degraded = degraded
 
     @property
     def levels(self) -> list[LevelReport]:
@@ -83,109 +114,105 @@ class Solution:
         return f"Solution({self.resolution}, zeta={np.array2string(self.zeta, precision=4)})"
 
 
-def active_rows(level: LevelRows, zeta: np.ndarray, tol: float) -> tuple[int, ...]:
-    """Inequality rows of ``level`` at or beyond a bound at zeta (within ``tol``)."""
-    if not level.in_index.size:
-        return ()
-    Jz = level.J_in @ zeta
-    hit = (Jz >= level.u_in - tol) | (Jz <= level.l_in + tol)
-    return tuple(level.in_index[hit].tolist())
-
-
 class Resolution(ABC):
-    """Turns a stack into a reference zeta (thesis eq. 3.5 or a QP cascade)."""
+    """Turns a stack into a reference zeta (thesis eq. 3.5 or a QP cascade).
+
+    Subclasses call ``super().__init__()`` and implement :meth:`_solve`.
+    """
 
     name: str = "resolution"
     tol: float = 1e-6  # a level with a larger residual is reported as slacked
-    _chain: tuple = ()  # fallback resolutions, tried in order (set_fallback)
-    time_budget_s: float | None = None  # an answer slower than this is rejected [s]
-    strict: bool = False  # raise QPSolveError instead of reporting a failed level
+
+    def __init__(self) -> None:
+        self._ticks = 0
+        self._degraded_ticks = 0
+        self._degraded_by_reason: Counter = Counter()  # reason -> ticks
+        self._recovered_by: Counter = Counter()  # recovery -> levels
 
     @property
     def label(self) -> str:
-        """The name a fallback record uses: the QP back-end, or the resolution's name."""
-        return getattr(self, "solver", self.name)
+        """The name fallback records and diagnostics use (QP resolutions: the back-end)."""
+        return self.name
 
-    def set_fallback(self, chain, time_budget_s: float | None = None) -> None:
-        """Fall back along ``chain`` (resolutions) on a solver fault or a slow answer.
-
-        Every attempt but the last becomes ``strict`` (a failed QP raises instead of
-        being reported as a ``solver_failed`` level), so that the next one can answer.
-        ``time_budget_s`` [s] (None: no budget) applies to each attempt on its own.
-        """
-        chain = tuple(chain)
-        if time_budget_s is not None and not (np.isfinite(time_budget_s) and time_budget_s > 0):
-            raise TaskError(f"{self.name}: time_budget_s must be > 0 or None, "
-                            f"got {time_budget_s}")
-        for res in chain:
-            if not isinstance(res, Resolution) or res._chain or res is self:
-                raise TaskError(f"{self.name}: fallback entries must be plain resolutions, "
-                                f"got {res!r}")
-        self._chain, self.time_budget_s = chain, time_budget_s
-        self.strict = bool(chain)
-        for k, res in enumerate(chain):
-            res.strict = k < len(chain) - 1
-        self.fallback_counts: Counter = Counter()  # (back-end, reason) -> rejected attempts
-        self.solved_by: Counter = Counter()  # back-end -> ticks it answered
-
-    def solve(self, stack: Stack, state=None, nv: int | None = None) -> Solution:
-        """Evaluate ``stack`` at ``state`` (None for raw-linear stacks) and solve it."""
+    def solve(self, stack: Stack, state) -> Solution:
+        """Evaluate ``stack`` at ``state`` (a KinematicState; None for a stack of raw
+        linear tasks) and solve it."""
         if not isinstance(stack, Stack):
-            raise TaskError(f"solve() needs a Stack, got {type(stack).__name__}")
-        return self.solve_levels(stack.evaluate(state, nv))
+            raise TaskError(f"{self.name}: solve() needs a Stack, got {type(stack).__name__}")
+        return self.solve_levels(stack.evaluate(state))
 
-    def solve_levels(self, levels: list[LevelRows]) -> Solution:
-        """Solve already evaluated levels (``Stack.evaluate``'s output)."""
-        if self._chain or self.time_budget_s is not None:
-            return self._solve_with_fallback(levels)
-        t0 = time.perf_counter()
-        zeta, reports, info = self._solve(levels)
-        return Solution(zeta, reports, self.name, time.perf_counter() - t0, info)
+    def solve_levels(self, rows: StackRows, *, recover: bool = True) -> Solution:
+        """Solve already evaluated rows (``Stack.evaluate``'s output).
 
-    def _solve_with_fallback(self, levels: list[LevelRows]) -> Solution:
-        """Try self, then the chain; the first answer that is neither a fault nor late."""
+        ``recover``: a level whose QP the back-end fails is answered by the documented
+        recovery (docs/solvers.md) and listed in ``Solution.degraded``; with False it
+        raises :class:`LevelQPError` instead (what a Fallback chain asks of its entries
+        but the last).
+        """
+        if not isinstance(rows, StackRows):
+            raise TaskError(f"{self.name}: solve_levels() needs the StackRows of "
+                            f"Stack.evaluate, got {type(rows).__name__}")
+        if recover is not True and recover is not False:
+            raise ResolutionError(f"{self.name}: recover must be True or False, got "
+                                  f"{recover!r}")
         t0 = time.perf_counter()
-        attempts = (self, *self._chain)
-        fallbacks = []
-        for k, res in enumerate(attempts):
-            last = k == len(attempts) - 1
-            start = time.perf_counter()
-            try:
-                zeta, reports, info = res._solve(levels)
-            except QPSolveError as e:
-                if last:  # only a strict last attempt raises: nothing left to try
-                    raise
-                fallbacks.append((res.label, e.reason))
-                continue
-            late = (self.time_budget_s is not None
-                    and time.perf_counter() - start > self.time_budget_s)
-            if late and not last:
-                fallbacks.append((res.label, "over budget"))
-                continue
-            break
-        label = res.label
-        if fallbacks:
-            self.fallback_counts.update(fallbacks)
-        self.solved_by[label] += 1
-        info["fallbacks"], info["solved_by"], info["over_budget"] = fallbacks, label, late
-        return Solution(zeta, reports, self.name, time.perf_counter() - t0, info)
+        zeta, reports, info, degraded = self._solve(rows, recover)
+        solution = Solution(zeta, reports, self.name, time.perf_counter() - t0, info,
+                            degraded)
+        self._count(solution)
+        return solution
+
+    def _count(self, solution: Solution) -> None:
+        self._ticks += 1
+        if solution.degraded:
+            self._degraded_ticks += 1
+            self._degraded_by_reason.update({d.reason for d in solution.degraded})
+            self._recovered_by.update(d.recovery for d in solution.degraded)
+
+    def diagnostics(self) -> dict:
+        """Counters since construction, JSON-ready (str keys, int values).
+
+        ``resolution`` and ``label``: what this is; ``ticks``: solves answered;
+        ``degraded_ticks``: ticks with at least one :class:`Degradation`;
+        ``degraded_by_reason``: such ticks per reason (a tick counts once per reason);
+        ``recovered_by``: degraded levels per recovery that answered them. QP resolutions
+        add ``qps`` (QPs sent to a back-end); a Fallback adds ``answered_by``,
+        ``fallbacks`` and its entries' own diagnostics.
+        """
+        return {"resolution": self.name, "label": self.label, "ticks": self._ticks,
+                "degraded_ticks": self._degraded_ticks,
+                "degraded_by_reason": dict(sorted(self._degraded_by_reason.items())),
+                "recovered_by": dict(sorted(self._recovered_by.items()))}
 
     @abstractmethod
-    def _solve(self, levels: list[LevelRows]) -> tuple[np.ndarray, Callable, dict]:
-        """zeta, a callable returning one LevelReport per level, extra info (a new dict)."""
+    def _solve(self, rows: StackRows, recover: bool
+               ) -> tuple[np.ndarray, Callable[[], list[LevelReport]], dict,
+                          tuple[Degradation, ...]]:
+        """zeta, a callable returning one LevelReport per level, extra info (a new dict),
+        and the degradations of this tick."""
 
-    def _report(self, level: LevelRows, zeta, rank: int, time_s: float,
-                active=None, failed: bool = False) -> LevelReport:
-        if level.dim:
-            Jz = level.J @ zeta
-            viol = np.maximum(Jz - level.upper, 0.0) + np.maximum(level.lower - Jz, 0.0)
-            residual = float(np.sqrt(viol @ viol))
-        else:
-            residual = 0.0
-        scale = 1.0 + (float(np.abs(level.v_eq).max()) if level.v_eq.size else 0.0)
-        slacked = failed or residual > self.tol * scale
-        status = "solver_failed" if failed else ("slacked" if slacked else "ok")
+    def _reports(self, rows: StackRows, zeta: np.ndarray, ranks, times, active=None,
+                 recovered=()) -> list[LevelReport]:
+        """One LevelReport per level of ``rows`` at zeta (all levels in one pass).
+
+        ``ranks``, ``times``: per level; ``active``: a per-row mask of the rows to report
+        as active (default: inequality rows at or beyond a bound, within 1e3 tol);
+        ``recovered``: the levels whose QP the back-end did not solve.
+        """
+        Jz = rows.J @ zeta
+        violation = np.maximum(Jz - rows.upper, 0.0) + np.maximum(rows.lower - Jz, 0.0)
+        targets = np.where(rows.equality, np.abs(rows.lower), 0.0)
         if active is None:
-            active = active_rows(level, zeta, 1e3 * self.tol)
-        return LevelReport(level.name, level.dim, residual, tuple(active), rank, time_s,
-                           slacked, status)
+            tol = 1e3 * self.tol
+            active = ~rows.equality & ((Jz >= rows.upper - tol) | (Jz <= rows.lower + tol))
+        hits, offsets, out = np.flatnonzero(active).tolist(), rows.offsets.tolist(), []
+        for k, name in enumerate(rows.names):
+            a, b = offsets[k], offsets[k + 1]
+            v = violation[a:b]
+            residual = float(np.sqrt(v @ v))
+            slacked = residual > self.tol * (1.0 + float(targets[a:b].max(initial=0.0)))
+            status = "recovered" if k in recovered else ("slacked" if slacked else "ok")
+            out.append(LevelReport(name, b - a, residual,
+                                   tuple(i - a for i in hits if a <= i < b), int(ranks[k]),
+                                   float(times[k]), slacked, status))
+        return out

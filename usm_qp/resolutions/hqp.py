@@ -1,4 +1,4 @@
-"""Hierarchical QP: a lexicographic cascade with null-space-basis elimination (SPEC 5.2).
+"""Hierarchical QP: a lexicographic cascade with null-space-basis elimination.
 
 Level k (thesis eq. 3.5's priority order) solves, in the reduced variable z with
 zeta = zeta*_{k-1} + Z_{k-1} z (Z an orthonormal basis of the null space of every
@@ -14,14 +14,14 @@ each inequality row is kept within [min(lower, J zeta), max(upper, J zeta)], so 
 level can worsen it. Rank-deficient or conflicting equalities never reach a solver (the
 SVD removes them); a level whose least-squares solution is already feasible needs no QP
 at all (it is then the exact optimum). ``mu = damping^2``; with ``damping = 0`` a tiny
-``mu`` (MIN_REGULARISATION) makes the QP strictly convex for every back-end and selects
-the minimum-norm optimum: residuals within ~1e-8 of the exact lexicographic optimum
-(daqp, quadprog, piqp, osqp, clarabel) or ~1e-6 (proxqp, when it needs its fallback
-tolerance); equality-only stacks are solved in closed form (exact).
+``mu`` (MIN_REGULARISATION, relative to 1 + ||J_E Z||^2) makes the QP strictly convex for
+every back-end and selects the minimum-norm optimum. How close each back-end comes to the
+exact lexicographic optimum is measured in docs/solvers.md.
 
-QPs go through one :class:`~usm_qp.solvers.QPWorkspace` per level, which uses the
-back-ends' own APIs where that measured faster (proxsuite dense ``update``/``solve``
-warm-started from the previous tick, daqp and quadprog directly) and qpsolvers otherwise.
+The maths is :mod:`usm_qp.resolutions.hqp_reference` (numpy); by default the compiled
+:mod:`usm_qp.resolutions.hqp_kernel` runs it. A level's QP goes to a
+:class:`~usm_qp.resolutions.recovery.LevelSolver` (one per level: warm starts), which
+recovers from a failed back-end instead of skipping the level.
 """
 
 from __future__ import annotations
@@ -30,87 +30,91 @@ import time
 
 import numpy as np
 
-from usm_qp.errors import TaskError
-from usm_qp.jit import clock_buffer
-from usm_qp.resolutions import kernels
+from usm_qp.checks import as_choice, as_float
+from usm_qp.errors import ResolutionError
+from usm_qp.resolutions import hqp_kernel, hqp_reference
 from usm_qp.resolutions.base import Resolution
-from usm_qp.resolutions.fallback import build_chain
-from usm_qp.solvers import QPSolveError, QPWorkspace, get_backend
-from usm_qp.stack import LevelRows, packed
+from usm_qp.resolutions.recovery import LevelSolver
+from usm_qp.solvers import check_options, get_backend
+from usm_qp.stack import StackRows
 
-_EMPTY = np.zeros(0)
+CASCADES = {"compiled": hqp_kernel, "numpy": hqp_reference}
 
 
 class HQP(Resolution):
-    """Lexicographic hierarchical QP over a stack, any qpsolvers back-end by ``solver``.
+    """Lexicographic hierarchical QP over a stack, any registered back-end by ``solver``.
 
-    ``damping`` is a Tikhonov term lambda^2 ||z||^2 on every level (0 = exact
-    lexicographic optimum); ``solver_options`` go to the back-end. ``fallback``
-    (back-end names, ``"srmtp"`` last, or resolutions) solves the tick when ``solver``
-    fails or takes longer than ``time_budget_s`` [s] (docs/reliability.md).
+    ``damping`` is a Tikhonov term lambda^2 ||z||^2 on every level (0 = the exact
+    lexicographic optimum); ``kernel`` "compiled" (numba) or "numpy" (the reference, the
+    same answers); ``solver_options`` go to the back-end.
     """
 
     name = "hqp"
 
-    def __init__(self, solver: str = "daqp", damping: float = 0.0, fallback=(),
-                 time_budget_s: float | None = None, **solver_options):
-        damping = float(damping)
-        if not np.isfinite(damping) or damping < 0:
-            raise TaskError(f"HQP: damping must be finite and >= 0, got {damping}")
+    def __init__(self, solver: str = "daqp", damping: float = 0.0, kernel: str = "compiled",
+                 **solver_options):
+        super().__init__()
+        self.damping = as_float(damping, "HQP: damping", ge=0.0, error=ResolutionError)
         self.backend = get_backend(solver)  # SolverNotFound now, not in a solve
         self.solver = solver
-        self.damping = damping
-        self.solver_options = solver_options
-        self.qp_count = 0  # QPs actually sent to the back-end (the others were closed-form)
-        self._workspaces: dict[int, QPWorkspace] = {}  # one per level: warm starts
-        self._clock = clock_buffer()
-        self._cascade: dict[tuple[int, int, int], tuple] = {}  # kernel state per shape
-        chain = build_chain("HQP", fallback, lambda s: HQP(s, damping), damping)
-        if chain or time_budget_s is not None:
-            self.set_fallback(chain, time_budget_s)
+        self.kernel = as_choice(kernel, "HQP: kernel", CASCADES, error=ResolutionError)
+        self.solver_options = check_options(solver, solver_options, "HQP: solver options",
+                                            ResolutionError)
+        self._level_solvers: list[LevelSolver] = []  # one per level (warm starts)
+        self._workspace = None  # the cascade's workspace, reused while stacks fit in it
+        self._capacity = (-1, -1)  # (rows, nv) it was made for
 
-    def _workspace(self, k: int) -> QPWorkspace:
-        ws = self._workspaces.get(k)
-        if ws is None:
-            ws = self._workspaces[k] = QPWorkspace(self.solver, **self.solver_options)
-        return ws
+    @property
+    def label(self) -> str:
+        """The back-end's name."""
+        return self.solver
 
-    def _solve(self, levels: list[LevelRows]):
-        J, lower, upper, equality, offsets = packed(levels)
-        L, nv = len(levels), J.shape[1]
-        shape = (J.shape[0], nv, L)
-        ws = self._cascade.get(shape)
-        if ws is None:
-            if len(self._cascade) >= 16:  # stacks whose rows switch on and off
-                self._cascade.clear()
-            ws = self._cascade[shape] = kernels.hqp_workspace(*shape)
-        iv, zeta, Zt, basis, kept, fv = ws
-        x, failed, start, perf = _EMPTY, False, True, time.perf_counter
-        while True:  # the kernel runs the cascade and stops at each level needing a QP
-            k, H, c, C, lo, hi = kernels.hqp_step(J, lower, upper, equality, offsets,
-                                                  self.damping, start, x, failed, iv, zeta,
-                                                  Zt, basis, kept, fv, self._clock)
-            if k < 0:
-                break
-            start = False
+    @property
+    def _cascade(self):
+        """The cascade module: the compiled kernel or its numpy reference."""
+        return CASCADES[self.kernel]
+
+    def __getstate__(self) -> dict:
+        """Pickles and copies leave the cascade's workspace behind (the next solve makes
+        a new one)."""
+        return {**self.__dict__, "_workspace": None, "_capacity": (-1, -1)}
+
+    def diagnostics(self) -> dict:
+        """:meth:`Resolution.diagnostics` plus ``qps``: QPs sent to a back-end (the other
+        levels were solved in closed form)."""
+        return {**super().diagnostics(), "qps": sum(s.qps for s in self._level_solvers)}
+
+    def _level_solver(self, k: int) -> LevelSolver:
+        while len(self._level_solvers) <= k:
+            self._level_solvers.append(LevelSolver(self.solver, **self.solver_options))
+        return self._level_solvers[k]
+
+    def _start(self, rows: StackRows, zeta: np.ndarray, ranks: np.ndarray):
+        """The cascade's workspace, started on ``rows``; a new one when they do not fit."""
+        m, nv = rows.J.shape
+        if m > self._capacity[0] or nv != self._capacity[1]:
+            self._workspace, self._capacity = self._cascade.workspace(m, nv), (m, nv)
+        self._cascade.start(self._workspace, rows.J, rows.lower, rows.upper, rows.equality,
+                            rows.offsets, self.damping, zeta, ranks)
+        return self._workspace
+
+    def _solve(self, rows: StackRows, recover: bool):
+        cascade, perf, L = self._cascade, time.perf_counter, len(rows)
+        zeta, ranks = np.empty(rows.nv), np.empty(L, dtype=np.int64)
+        ws = self._start(rows, zeta, ranks)
+        times, degraded = [0.0] * L, []
+        for k in range(L):
             t0 = perf()
-            try:
-                x = np.ascontiguousarray(self._workspace(k).solve(H, c, C, lo, hi),
-                                         dtype=np.float64)
-                failed = False
-                self.qp_count += 1
-            except QPSolveError:
-                if self.strict:  # a fallback chain answers instead
-                    raise
-                x, failed = _EMPTY, True
-            fv[k] += perf() - t0
-        ranks = iv[kernels.RANKS:kernels.RANKS + L].tolist()
-        times, failures = fv[:L].tolist(), (fv[L:] > 0).tolist()
+            if cascade.needs_qp(ws, k):  # False: closed form, level k is done
+                x, fault = self._level_solver(k).solve(cascade.level_qp(ws), k,
+                                                       rows.names[k], recover)
+                cascade.accept(ws, x)
+                if fault is not None:
+                    degraded.append(fault)
+            times[k] = perf() - t0
+        recovered = {d.level for d in degraded}
 
         def reports():
-            return [self._report(lv, zeta, rank, t, failed=f)
-                    for lv, rank, t, f in zip(levels, ranks, times, failures, strict=True)]
+            return self._reports(rows, zeta, ranks, times, recovered=recovered)
 
-        free = nv if iv[kernels.NZ] < 0 else int(iv[kernels.NZ])
-        zeta = zeta.copy()  # the workspace's zeta is the next tick's
-        return zeta, reports, {"solver": self.solver, "free_dof": free}
+        return zeta, reports, {"solver": self.solver}, tuple(degraded)

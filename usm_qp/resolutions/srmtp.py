@@ -1,10 +1,9 @@
 """Singularity-robust multiple task priority (thesis eq. 3.5, Chiaverini 1997).
 
-zeta_r = J_1^+ v_1 + N_1 J_2^+ v_2 + ... + N_12..(k-1) J_k^+ v_k, with the damped
-pseudoinverse J^+ = J^T (J J^T + lambda^2 I)^-1 of each level's own Jacobian and the
+zeta_r = J_1^# v_1 + N_1 J_2^# v_2 + ... + N_12..(k-1) J_k^# v_k, with the damped
+pseudoinverse J^# = J^T (J J^T + lambda^2 I)^-1 of each level's own Jacobian and the
 exact projector N_12..(k-1) onto the null space of the stacked Jacobians of the levels
-above (kept as a matrix, updated by an orthonormal basis of each level's projected row
-space). The cascade runs compiled (:func:`usm_qp.resolutions.kernels.srmtp_solve`).
+above.
 
 Inequality / set rows follow the activation rule of thesis eq. 4.19 at velocity level
 (see :mod:`usm_qp.tasks.base`): all rows start inactive; eq. 3.5 is accumulated level
@@ -15,58 +14,59 @@ recomputed from that level down. Active rows stay active for the tick (each rest
 adds at least one row, so the loop ends), and the final zeta violates no inactive row.
 A row activated on level 1 then holds exactly (when level 1 is feasible); lower down it
 holds only as well as eq. 3.5 solves its level.
+
+The maths is :func:`usm_qp.resolutions.srmtp_reference.srmtp_cascade` (numpy); by
+default the compiled :func:`usm_qp.resolutions.srmtp_kernel.srmtp_cascade` runs it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from usm_qp.errors import TaskError
-from usm_qp.jit import clock_buffer
-from usm_qp.resolutions import kernels
+from usm_qp.checks import as_choice, as_float
+from usm_qp.errors import ResolutionError
+from usm_qp.resolutions import srmtp_kernel, srmtp_reference
 from usm_qp.resolutions.base import Resolution
-from usm_qp.stack import LevelRows, packed
+from usm_qp.resolutions.srmtp_reference import rank
+from usm_qp.stack import StackRows
+
+CASCADES = {"compiled": srmtp_kernel.srmtp_cascade, "numpy": srmtp_reference.srmtp_cascade}
 
 
 class SRMTP(Resolution):
     """Thesis eq. 3.5 with damped pseudoinverses; ``damping`` is lambda (0 = exact pinv).
 
     ``activation_tol`` [task units] is the margin by which an inequality row must be
-    violated before it is activated (eq. 4.19 at velocity level).
+    violated before it is activated (eq. 4.19 at velocity level); ``kernel`` "compiled"
+    (numba) or "numpy" (the reference, the same answers). It never fails.
     """
 
     name = "srmtp"
 
-    def __init__(self, damping: float = 1e-3, activation_tol: float = 1e-9):
-        damping, activation_tol = float(damping), float(activation_tol)
-        if not np.isfinite(damping) or damping < 0:
-            raise TaskError(f"SRMTP: damping must be finite and >= 0, got {damping}")
-        if not np.isfinite(activation_tol) or activation_tol < 0:
-            raise TaskError(f"SRMTP: activation_tol must be finite and >= 0, got {activation_tol}")
-        self.damping = damping
-        self.activation_tol = activation_tol
-        self._clock = clock_buffer()
+    def __init__(self, damping: float = 1e-3, activation_tol: float = 1e-9,
+                 kernel: str = "compiled"):
+        super().__init__()
+        self.damping = as_float(damping, "SRMTP: damping", ge=0.0, error=ResolutionError)
+        self.activation_tol = as_float(activation_tol, "SRMTP: activation_tol", ge=0.0,
+                                       error=ResolutionError)
+        self.kernel = as_choice(kernel, "SRMTP: kernel", CASCADES, error=ResolutionError)
+        self._cascade = CASCADES[kernel]
 
-    def _solve(self, levels: list[LevelRows]):
-        J, lower, upper, equality, offsets = packed(levels)
-        zeta, ranks, times, active, passes, N_last = kernels.srmtp_solve(
-            J, lower, upper, equality, offsets, self.damping, self.activation_tol,
-            self._clock)
+    def _solve(self, rows: StackRows, recover: bool):
+        zeta, ranks, times, active, passes, N_last = self._cascade(
+            rows.J, rows.lower, rows.upper, rows.equality, rows.offsets, self.damping,
+            self.activation_tol)
 
         def reports():
-            out = []
-            for j, lv in enumerate(levels):
-                mask = active[offsets[j]:offsets[j + 1]]
-                rank = int(ranks[j])
-                if rank < 0:  # the last level's rank, left by the kernel to this report
-                    rows = lv.J[lv.equality | mask]
-                    rank = _rank(rows @ N_last if N_last.size else rows)
-                out.append(self._report(lv, zeta, rank, float(times[j]),
-                                        active=np.flatnonzero(mask).tolist()))
-            return out
+            if ranks[-1] < 0:  # the last level's rank, left by the cascade to the reports
+                last = rows.level(len(rows) - 1)
+                mask = active[rows.offsets[-2]:]
+                effective = last.J[last.equality | mask]
+                ranks[-1] = _rank(effective @ N_last if N_last.size else effective)
+            return self._reports(rows, zeta, ranks, times, active=active)
 
-        return zeta, reports, {"passes": int(passes)}
+        return zeta, reports, {"passes": int(passes)}, ()
 
 
 def _rank(A: np.ndarray) -> int:
-    return kernels.rank_of(np.linalg.svd(A, compute_uv=False)) if A.size else 0
+    return rank(np.linalg.svd(A, compute_uv=False)) if A.size else 0

@@ -1,54 +1,94 @@
-"""Scenario files (``tasks/*.toml``): a frozen dataclass tree validated by pydantic.
+"""Scenario files (``tasks/*.toml``): one parameter object per table.
 
-Every table maps onto one dataclass whose fields carry a default, a description with the
-unit, and bounds; pydantic validates strictly (no unknown keys, no coercion of a string
-or a bool into a number, no NaN/inf). Every error is a :class:`~usm_qp.errors.ConfigError`
-naming the file, the line and the key (``drift.toml:12: [control] thrust: expected 7
-numbers, got 3``): the loading and the error messages are in
-:mod:`usm_qp.scenarios.loading`, which also renders the reference
-(docs/scenario_reference.md).
+A table *is* the parameter object of the component it configures (:mod:`usm_qp.params`):
+``[control.dynamic]`` is :class:`~usm_qp.control.dynamic.DynamicParams`,
+``[allocation]`` :class:`~usm_qp.control.allocation.AllocationParams`,
+``[hydrodynamics]`` :class:`~usm_qp.simulation.hydrodynamics.HydroParams`, ``[faults]``
+:class:`~usm_qp.simulation.faults.FaultParams`; where a scenario needs a few keys more
+than the component (the obstacle scene, the goal, whether a part is enabled), the table
+is the component's class extended by exactly those keys (``[avoidance]`` =
+:class:`~usm_qp.control.collision_avoidance.AvoidanceParams` + ``scene`` and ``goal``).
+Defaults, bounds, modes (``Literal``) and checks across fields are defined once, there.
+The scenario-level tables (``[initial]``, ``[simulation]``, ``[current]``, ``[control]``,
+``[frames]`` and the top-level keys) are defined here.
+
+:func:`usm_qp.scenarios.loading.load_scenario` validates a file into a :class:`Scenario`
+and words every error as ``file:line: [table] key: message``; it also renders the
+reference (docs/scenario_reference.md).
 """
 
 from __future__ import annotations
 
-from dataclasses import field
 from pathlib import Path
+from typing import Annotated, Literal, get_args
 
-from pydantic import ConfigDict, Field
-from pydantic.dataclasses import dataclass
+from pydantic import (
+    AfterValidator,
+    Field,
+    PrivateAttr,
+    create_model,
+    field_validator,
+    model_validator,
+)
 
+from usm_qp import solvers
+from usm_qp.control.allocation import AllocationParams
+from usm_qp.control.collision_avoidance import AvoidanceParams
+from usm_qp.control.dynamic import DynamicParams, PoseParams
+from usm_qp.control.path_following import ConfigurationParams
+from usm_qp.errors import ConfigError, ControlError, SimulationError
+from usm_qp.guidance import GuidanceParams, PathParams
+from usm_qp.kinematics.robot import ROLES
+from usm_qp.params import F, Params
 from usm_qp.paths import DEFAULT_ROBOT
+from usm_qp.scenarios.modes import check_control_mode
+from usm_qp.scenarios.wording import key_error
+from usm_qp.simulation.faults import FaultParams
+from usm_qp.simulation.hydrodynamics import HydroParams
 
-CONTROL_MODES = ("none", "open_loop", "station_keeping", "path_following",
-                 "collision_avoidance")
-PATHS = ("", "waypoint_course", "spiral")
-AVOIDANCE_FORMS = ("", "tasks", "damper")
-ALLOCATIONS = ("pinv", "qp")
-RESOLUTIONS = ("srmtp", "hqp", "weighted")
+ResolutionName = Literal["srmtp", "hqp", "weighted"]
+RESOLUTIONS = get_args(ResolutionName)
+ALLOCATIONS = get_args(AllocationParams.model_fields["method"].annotation)
 Vec3 = tuple[float, float, float]
-Vec6 = tuple[float, float, float, float, float, float]
 
 
-_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False)
+def table_field(table: type[Params], description: str):
+    """A sub-table field: its class's defaults, built when a scenario is validated."""
+    return Field(default_factory=table, description=description)
 
 
-def F(default, description: str, **constraints):  # noqa: N802 - reads like pydantic's Field
-    """A schema field: default, description with its unit, optional bounds (gt, ge, le)."""
-    return Field(default=default, description=description, **constraints)
+def _installed_solver(name: str) -> str:
+    """A QP back-end name the registry of :mod:`usm_qp.solvers` has installed."""
+    solvers.get_backend(name)  # SolverNotFound (a ValueError) names the installed ones
+    return name
 
 
-@dataclass(frozen=True, config=_STRICT)
-class Initial:
+SolverName = Annotated[str, AfterValidator(_installed_solver)]
+
+
+def _installed_solver_for(key: str, name: str) -> None:
+    """:func:`_installed_solver` for a key of another table, named in the message."""
+    try:
+        _installed_solver(name)
+    except ValueError as e:
+        raise ValueError(f"{key}: {e}") from None
+
+
+class Initial(Params):
     """Initial base pose (world, z up) relative to upright, and joint angles."""
+
+    error = SimulationError
 
     position: Vec3 = F((0.0, 0.0, -5.0), "base position [m]")
     rpy_deg: Vec3 = F((0.0, 0.0, 0.0), "roll, pitch, yaw of the body relative to upright [deg]")
-    joints_deg: tuple[float, ...] = F((), "joint angles, one per joint; empty: straight [deg]")
+    joints_deg: tuple[float, ...] | None = F(None, "joint angles, one per joint; unset: "
+                                             "straight [deg]")
 
 
-@dataclass(frozen=True, config=_STRICT)
-class Simulation:
+class Simulation(Params):
     """Rates and actuator dynamics."""
+
+    error = SimulationError
 
     physics_hz: float = F(500.0, "MuJoCo step rate [Hz]", ge=500.0, le=100_000.0)
     control_hz: float = F(100.0, "controller rate [Hz], at most physics_hz", gt=0.0)
@@ -56,180 +96,134 @@ class Simulation:
                         gt=0.0)
     thruster_tau_s: float = F(0.0, "first-order thruster lag [s]; 0: none", ge=0.0)
 
-
-@dataclass(frozen=True, config=_STRICT)
-class Hydrodynamics:
-    """Overrides of :class:`usm_qp.simulation.HydroParams` (docs/hydrodynamics.md)."""
-
-    cb_offset: float = F(0.02, "centre of buoyancy above the centre of gravity [m]", ge=0.0)
-    skin_friction: float = F(0.006, "axial skin-friction coefficient C_f [-]", ge=0.0)
-    cross_flow: float = F(1.1, "cross-flow drag coefficient C_d [-]", ge=0.0)
-    nose_drag: float = F(0.3, "nose drag coefficient C_n of the leading end [-]", ge=0.0)
-    roll_damping: float = F(0.1, "linear roll damping per metre [N m s/rad/m]", ge=0.0)
+    @model_validator(mode="after")
+    def _rates(self) -> Simulation:
+        for key in ("control_hz", "hydro_hz"):
+            if getattr(self, key) > self.physics_hz:
+                raise ValueError(f"{key}: must be <= physics_hz ({self.physics_hz:g} Hz)")
+        return self
 
 
-@dataclass(frozen=True, config=_STRICT)
-class Current:
+class Current(Params):
     """Uniform ocean current, world frame; ``table`` rows [t, vx, vy, vz] make it vary."""
 
+    error = SimulationError
+
     velocity: Vec3 = F((0.0, 0.0, 0.0), "water velocity [m/s]")
-    table: tuple[tuple[float, ...], ...] = F((), "rows [t [s], vx, vy, vz [m/s]]")
+    table: tuple[tuple[float, float, float, float], ...] = F(
+        (), "rows [t [s], vx, vy, vz [m/s]]; empty: the constant velocity")
 
 
-@dataclass(frozen=True, config=_STRICT)
-class PoseGains:
-    """Station-keeping pose loop (V_r = gain log6(T_b^-1 T_d)) and its target."""
+class Pose(PoseParams):
+    """Station keeping: the pose loop (V_r = gain log6(T_b^-1 T_d)) and its target."""
 
-    gain: Vec6 = F((0.5,) * 6, "pose loop gains [1/s]")
-    v_max: float = F(0.5, "linear velocity limit [m/s]", gt=0.0)
-    w_max: float = F(0.5, "angular velocity limit [rad/s]", gt=0.0)
-    target_position: tuple[float, ...] = F((), "target position [m]; empty: the initial one")
-    target_rpy_deg: tuple[float, ...] = F((), "target attitude [deg]; empty: the initial one")
+    target_position: Vec3 | None = F(None, "target position [m]; unset: the initial one")
+    target_rpy_deg: Vec3 | None = F(None, "target attitude [deg]; unset: the initial one")
 
 
-@dataclass(frozen=True, config=_STRICT)
-class DynamicGains:
-    """Dynamic controller, thesis eq. 3.6-3.7 (stabilising sign)."""
+class Control(Params):
+    """What drives the thrusters: a registered control mode and its parameters."""
 
-    kp: Vec6 = F((1.0,) * 6, "K_p per [surge, sway, heave, roll, pitch, yaw] [1/s]")
-    ki: Vec6 = F((0.25,) * 6, "K_I per axis [1/s^2]")
-    integral_limit: float = F(1.0, "bound of each integrated velocity error [m, rad]", gt=0.0)
+    error = ControlError
 
-
-@dataclass(frozen=True, config=_STRICT)
-class Guidance:
-    """WLOS path following (thesis eq. 4.1-4.6): the path and the guidance parameters.
-
-    The path is ``waypoints``, or a generated one: ``path = "waypoint_course"`` (section
-    5.3.2) or ``"spiral"`` (section 5.3.3: from ``spiral_start`` into a dock at the origin
-    facing +x, z from ``spiral_z``).
-    """
-
-    path: str = F("", "generated path: waypoint_course or spiral; empty: use waypoints")
-    waypoints: tuple[tuple[float, ...], ...] = F((), "rows [x, y, z] [m]")
-    spiral_start: tuple[float, ...] = F((), "spiral start [x, y] [m]")
-    spiral_z: tuple[float, ...] = F((), "[z_start, z_end] [m]; empty: planar at the start")
-    spiral_waypoints: float = F(30.0, "waypoints sampled on the spiral [-]", ge=3.0, le=10_000)
-    spiral_turns: float = F(0.0, "whole turns added to the spiral [-]", ge=0.0, le=100.0)
-    course_depth: float = F(-10.0, "depth of waypoint_course [m]")
-    lookahead: float = F(3.0, "look-ahead distance Delta [m]", gt=0.0)
-    surge_speed: float = F(0.5, "constant surge reference u_r [m/s]", gt=0.0)
-    switch_distance: float = F(1.0, "along-track acceptance before a waypoint [m]", ge=0.0)
-    attitude_gain: float = F(1.0, "gain on the attitude error log3(R~) [1/s]", gt=0.0)
-    stop_at_end: bool = F(True, "end the run once the last waypoint is passed")
+    mode: Annotated[str, AfterValidator(check_control_mode)] = F(
+        "none", "control mode (the registered ones are listed below)")
+    thrust: tuple[float, ...] = F((), "open loop: one thrust per thruster [N]")
+    reuse_tol_rad: float = F(0.0, "reuse T(q), M11(q) while joints move less [rad]", ge=0.0)
+    pose: Pose = table_field(Pose, "station-keeping pose loop")
+    dynamic: DynamicParams = table_field(DynamicParams, "dynamic controller (thesis eq. 3.6-3.7)")
 
 
-@dataclass(frozen=True, config=_STRICT)
-class Configuration:
+class Guidance(GuidanceParams, PathParams):
+    """WLOS path following (thesis eq. 4.1-4.6): the path and the guidance parameters."""
+
+
+class Configuration(ConfigurationParams):
     """Configuration controller (thesis eq. 4.7-4.15); off: the body is held straight."""
 
     enabled: bool = F(False, "bend the body towards the path")
-    curve_factor: float = F(0.3, "curve factor c_f [-] (thesis: <= 0.5)", ge=0.0, le=1.0)
-    gain: float = F(0.5, "K_IK of the front and rear position tasks [1/s]", ge=0.0)
-    posture_gain: float = F(0.1, "gain of the lower posture level [1/s]", ge=0.0)
-    front_length: float = F(0.0, "L_f [m]; 0: straight base-to-end-effector distance", ge=0.0)
-    rear_length: float = F(0.0, "L_r [m]; 0: straight base-to-rear distance", ge=0.0)
 
 
-@dataclass(frozen=True, config=_STRICT)
-class Avoidance:
+class Avoidance(AvoidanceParams):
     """Collision avoidance towards a goal (thesis 4.2; velocity dampers beyond it)."""
 
-    scene: str = F("", "obstacle scene MJCF (it includes the robot), relative to this file")
-    goal: tuple[float, ...] = F((), "end-effector goal [x, y, z] [m]")
-    form: str = F("", "tasks (thesis CA tasks) or damper (HQP); empty: by resolution")
-    points: tuple[str, ...] = F(("cap_e", "cap_b", "cap_r"), "protected CAPs (or modules)",
-                                min_length=1)
-    radius: float = F(1.0, "R_o, desired minimum obstacle distance [m]", gt=0.0)
-    ca_gain: float = F(1.0, "K_CA [1/s]", ge=0.0)
-    directional_gain: float = F(1.0, "K_dir of the directional task [1/s]", ge=0.0)
-    cruise_speed: float = F(0.5, "cap on the directional task's rate [m/s]", gt=0.0)
-    whole_body: bool = F(False, "damper form: protect every module and CAP")
-    influence: float = F(0.0, "damper influence distance d_i [m]; 0: R_o + 1 m", ge=0.0)
-    safety: float = F(0.0, "damper safety distance d_s [m]; 0: R_o", ge=0.0)
-    damper_gain: float = F(0.0, "damper xi [m/s]; 0: K_CA (d_i - d_s)", ge=0.0)
-    orientation_gain: float = F(0.5, "gain of the heading level [1/s]", ge=0.0)
-    posture_gain: float = F(0.2, "gain of the posture level [1/s]", ge=0.0)
-    goal_tolerance: float = F(0.3, "end-effector distance that counts as arrived [m]", gt=0.0)
-    stop_at_goal: bool = F(True, "end the run when the goal is reached")
-    module_radius: float = F(0.25, "tasks form: R_o of module points (module_* in points) [m]",
-                             gt=0.0)
-    rear_joints_only: bool = F(False, "tasks form: thesis' joints-only rear problem (cap_r)")
-    deadlock_time: float = F(8.0, "no progress for this long is a deadlock [s]; 0: off",
-                             ge=0.0)
-    deadlock_progress: float = F(0.25, "progress that resets the deadlock clock [m]", gt=0.0)
-    escape_distance: float = F(1.5, "escape sub-goal offset beside the obstacle [m]", gt=0.0)
-    escape_timeout: float = F(10.0, "longest pursuit of one escape sub-goal [s]", gt=0.0)
+    scene: str | None = F(None, "obstacle scene MJCF (it includes the robot), relative to "
+                          "this file")
+    goal: Vec3 | None = F(None, "end-effector goal [x, y, z] [m]")
 
 
-def damper_distances(a: Avoidance) -> tuple[float, float]:
-    """(d_s, d_i) [m] of the velocity dampers: ``safety`` or R_o, ``influence`` or R_o + 1."""
-    return (a.safety or a.radius), (a.influence or a.radius + 1.0)
+Frames = create_model(
+    "Frames", __base__=Params, __doc__="The robot's frames by role: each names the MJCF "
+    "site that plays the role (unset: the site named like the role; docs/robot.md).",
+    **{role: (str | None, F(None, f"site of the {role} frame")) for role in ROLES})
+Frames.error = ConfigError
 
 
-@dataclass(frozen=True, config=_STRICT)
-class Control:
-    """What drives the thrusters."""
-
-    mode: str = F("none", f"one of {', '.join(CONTROL_MODES)}")
-    thrust: tuple[float, ...] = F((), "open loop: one thrust per thruster [N]")
-    reuse_tol_rad: float = F(0.0, "reuse T(q), M11(q) while joints move less [rad]", ge=0.0)
-    pose: PoseGains = field(default_factory=PoseGains)
-    dynamic: DynamicGains = field(default_factory=DynamicGains)
-
-
-@dataclass(frozen=True, config=_STRICT)
-class Allocation:
-    """Thrust allocation (thesis eq. 3.13 or the saturated QP)."""
-
-    method: str = F("pinv", "pinv (damped pseudoinverse + clip) or qp (saturated QP)")
-    solver: str = F("daqp", "QP back-end of the qp method")
-    damping: float = F(0.05, "lambda of the damped pseudoinverse [-]", ge=0.0)
-    weights: Vec6 = F((1.0,) * 6, "wrench weights W [-]")
-    rate_limit: float = F(0.0, "max thrust change per control tick [N]; 0: none", ge=0.0)
-    min_singular_value: float = F(0.0, "qp: drop demand along weaker directions of T; 0: exact",
-                                  ge=0.0)
-
-
-@dataclass(frozen=True, config=_STRICT)
-class Faults:
-    """Thruster failures (docs/reliability.md): the listed thrusters fail at ``time_s``.
-
-    The simulator applies them physically (MuJoCo actuator at 0, or held at its thrust
-    of that moment) and the allocator, told at once, removes them from T(q).
-    """
-
-    thrusters: tuple[int, ...] = F((), "failed thrusters, numbered 1..m as in SPEC 2 [-]")
-    time_s: float = F(0.0, "when they fail [s]", ge=0.0)
-    mode: str = F("zero", "zero (no force) or stuck (frozen at its thrust at time_s)")
-
-
-@dataclass(frozen=True, config=_STRICT)
-class Scenario:
+class Scenario(Params):
     """One run: robot, duration, initial state, environment, controller, allocation."""
 
-    name: str = F(..., "scenario name (the default output folder)")
+    error = ConfigError
+
+    name: str = F(..., "scenario name (the default output folder)", min_length=1)
     duration_s: float = F(..., "simulated time [s], at most a day", gt=0.0, le=86400.0)
     description: str = F("", "one line")
-    robot: str = F("", "robot MJCF, relative to this file; empty: the Eely")
-    resolution: str = F("srmtp", "srmtp, hqp or weighted (one QP)")
-    resolution_solver: str = F("daqp", "QP back-end of the HQP / weighted QP")
+    robot: str | None = F(None, "robot MJCF, relative to this file; unset: the Eely")
+    resolution: ResolutionName = F("srmtp", "srmtp, hqp or weighted (one QP)")
+    resolution_solver: SolverName = F("daqp", "QP back-end of the HQP / weighted QP")
     resolution_damping: float = F(0.05, "damping lambda of either resolution; 0: exact", ge=0.0)
     resolution_fallback: tuple[str, ...] = F(
         (), "hqp / weighted: back-ends (or srmtp, last) that answer when the solver fails")
-    solver_time_budget_s: float = F(
-        0.0, "hqp / weighted: an answer slower than this falls back; 0: no budget [s]", ge=0.0)
-    initial: Initial = field(default_factory=Initial)
-    simulation: Simulation = field(default_factory=Simulation)
-    hydrodynamics: Hydrodynamics = field(default_factory=Hydrodynamics)
-    current: Current = field(default_factory=Current)
-    control: Control = field(default_factory=Control)
-    allocation: Allocation = field(default_factory=Allocation)
-    guidance: Guidance = field(default_factory=Guidance)
-    configuration: Configuration = field(default_factory=Configuration)
-    avoidance: Avoidance = field(default_factory=Avoidance)
-    faults: Faults = field(default_factory=Faults)
+    solver_time_budget_s: float | None = F(
+        None, "hqp / weighted: an answer slower than this falls back; unset: none [s]", gt=0.0)
+    frames: Frames = table_field(Frames, "the robot's frames by role")
+    initial: Initial = table_field(Initial, "initial state")
+    simulation: Simulation = table_field(Simulation, "rates and actuator dynamics")
+    hydrodynamics: HydroParams = table_field(HydroParams, "hydrodynamic coefficients "
+                                   "(docs/hydrodynamics.md)")
+    current: Current = table_field(Current, "ocean current")
+    control: Control = table_field(Control, "controller")
+    allocation: AllocationParams = table_field(AllocationParams, "thrust allocation")
+    guidance: Guidance = table_field(Guidance, "WLOS guidance and its path")
+    configuration: Configuration = table_field(Configuration, "configuration controller")
+    avoidance: Avoidance = table_field(Avoidance, "collision avoidance")
+    faults: FaultParams = table_field(FaultParams, "thruster failures")
     source: str = F("", "the file it came from (set by the loader)")
+    _overridden: dict = PrivateAttr(default_factory=dict)  # key path -> CLI flag that set it
+
+    @field_validator("resolution_fallback")
+    @classmethod
+    def _chain(cls, chain: tuple[str, ...]) -> tuple[str, ...]:
+        for k, name in enumerate(chain):
+            if name == "srmtp":
+                if k != len(chain) - 1:
+                    raise ValueError("srmtp must come last")
+                continue
+            _installed_solver(name)
+        return chain
+
+    @model_validator(mode="after")
+    def _across_tables(self) -> Scenario:
+        mode = self.control.mode
+        if mode == "path_following" and not self.guidance.given:
+            raise ValueError("guidance.waypoints: give either waypoints or a generated path")
+        if mode == "collision_avoidance":
+            if self.avoidance.scene is None:
+                raise ValueError("avoidance.scene: missing: the obstacle scene MJCF")
+            if self.avoidance.goal is None:
+                raise ValueError("avoidance.goal: missing: the end-effector goal [x, y, z]")
+        _installed_solver_for("allocation.solver", self.allocation.solver)
+        if self.robot is not None and not self.robot_path.is_file():
+            raise ValueError(f"robot: file not found: {self.robot_path}")
+        if self.scene_path is not None and not self.scene_path.is_file():
+            raise ValueError(f"avoidance.scene: file not found: {self.scene_path}")
+        return self
+
+    def replace(self, **changes) -> Scenario:
+        """A copy with ``changes`` applied and validated again (remembering which keys
+        came from command-line overrides)."""
+        new = super().replace(**changes)
+        new._overridden = dict(self._overridden)
+        return new
 
     def resolve(self, path: str) -> Path:
         """``path`` as written in the scenario file: relative to the file's folder (to the
@@ -240,10 +234,22 @@ class Scenario:
     @property
     def robot_path(self) -> Path:
         """Absolute path of the robot MJCF (relative paths: from the scenario's folder)."""
-        return DEFAULT_ROBOT if not self.robot else self.resolve(self.robot)
+        return DEFAULT_ROBOT if self.robot is None else self.resolve(self.robot)
 
     @property
     def scene_path(self) -> Path | None:
         """Absolute path of the obstacle scene MJCF (it includes the robot), if any."""
         scene = self.avoidance.scene
-        return self.resolve(scene) if scene else None
+        return None if scene is None else self.resolve(scene)
+
+    @property
+    def robot_frames(self) -> dict[str, str]:
+        """``[frames]`` as the ``frames`` map of :meth:`usm_qp.Robot.from_mjcf`."""
+        return {role: site for role, site in self.frames.model_dump().items()
+                if site is not None}
+
+    def config_error(self, key: str, message: str) -> ConfigError:
+        """A ConfigError for the dotted ``key`` (``"allocation.u_max"``) worded as the
+        loader words its own: ``file:line: [table] key: message`` (or the CLI flag that
+        set the key)."""
+        return key_error(self, tuple(key.split(".")), message)

@@ -37,8 +37,8 @@ def _tracks(log, series, context) -> dict[str, np.ndarray]:
     return {"base": log.q[:, :3]}
 
 
-def write_guided_plots(log, out: Path, series: dict, context: dict) -> list[Path]:
-    """trajectory_3d.png plus path_deviation.png or distances.png; returns the paths."""
+def _trajectory(log, out: Path, series: dict, context: dict) -> Path:
+    """trajectory_3d.png: 3D view, xy and xz projections with the path or obstacles."""
     tracks = _tracks(log, series, context)
     fig = plt.figure(figsize=(13, 4.2))
     ax3 = fig.add_subplot(1, 3, 1, projection="3d")
@@ -67,7 +67,27 @@ def write_guided_plots(log, out: Path, series: dict, context: dict) -> list[Path
     for ax in (ax_xy, ax_xz):
         ax.set_aspect("equal", adjustable="datalim")
     ax_xy.legend(fontsize="small")
-    paths = [_save(fig, out / "trajectory_3d.png")]
+    return _save(fig, out / "trajectory_3d.png")
+
+
+def _distances(log, out: Path, series: dict, context: dict) -> Path:
+    """distances.png: each CAP's and the closest module's distance, with R_o."""
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    for name in CAP_COLOURS:
+        if f"distance_{name}" in series:
+            ax.plot(log.t, series[f"distance_{name}"], color=CAP_COLOURS[name], label=name)
+    ax.plot(log.t, series["distance_whole_body"], color="0.4", lw=0.8, label="closest module")
+    ax.axhline(context["radius"], color="k", linestyle=":", label="R_o")
+    ax.axhline(0.0, color="tab:red", lw=0.8)
+    ax.set(xlabel="t [s]", ylabel="distance [m]",
+           title="distance to the closest obstacle surface")
+    ax.legend(fontsize="small", ncol=5)
+    return _save(fig, out / "distances.png")
+
+
+def write_guided_plots(log, out: Path, series: dict, context: dict) -> list[Path]:
+    """trajectory_3d.png plus path_deviation.png or distances.png; returns the paths."""
+    paths = [_trajectory(log, out, series, context)]
     if "path_deviation" in series:
         fig, ax = plt.subplots(figsize=(10, 3.5))
         ax.plot(log.t, series["path_deviation"])
@@ -75,16 +95,5 @@ def write_guided_plots(log, out: Path, series: dict, context: dict) -> list[Path
                title="path deviation: shortest distance from the base to the path")
         paths.append(_save(fig, out / "path_deviation.png"))
     if "distance_whole_body" in series:
-        fig, ax = plt.subplots(figsize=(10, 3.5))
-        for name in CAP_COLOURS:
-            if f"distance_{name}" in series:
-                ax.plot(log.t, series[f"distance_{name}"], color=CAP_COLOURS[name], label=name)
-        ax.plot(log.t, series["distance_whole_body"], color="0.4", lw=0.8,
-                label="closest module")
-        ax.axhline(context["radius"], color="k", linestyle=":", label="R_o")
-        ax.axhline(0.0, color="tab:red", lw=0.8)
-        ax.set(xlabel="t [s]", ylabel="distance [m]",
-               title="distance to the closest obstacle surface")
-        ax.legend(fontsize="small", ncol=5)
-        paths.append(_save(fig, out / "distances.png"))
+        paths.append(_distances(log, out, series, context))
     return paths

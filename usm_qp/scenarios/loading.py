@@ -1,213 +1,185 @@
-"""Loading scenario files: TOML -> overrides -> pydantic validation -> cross-checks.
+"""Loading scenario files: TOML -> overrides -> validation -> a :class:`Scenario`.
 
 Every failure is one :class:`~usm_qp.errors.ConfigError` naming the file, the line and
 the key (``drift.toml:12: [control] thrust: expected 7 values, got 3``), or the CLI flag
-(``--set avoidance.radius: ...``) when the value came from an override.
+(``--set avoidance.radius: ...``) when the value came from an override. The same
+wording serves the checks that need the robot or the world, made when a scenario is
+built (:meth:`Scenario.config_error`).
 """
 
 from __future__ import annotations
 
 import json
 import tomllib
+import types
 import typing
 from pathlib import Path
 
-from pydantic import TypeAdapter, ValidationError
+from pydantic import ValidationError
 
-from usm_qp.control.allocation import check_solver
-from usm_qp.errors import ConfigError, SolverNotFound
-from usm_qp.scenarios.config import (
-    ALLOCATIONS,
-    AVOIDANCE_FORMS,
-    CONTROL_MODES,
-    PATHS,
-    RESOLUTIONS,
-    Scenario,
-    damper_distances,
-)
-from usm_qp.simulation.faults import FAULT_MODES
-
-_ADAPTER = TypeAdapter(Scenario)
+from usm_qp.errors import ConfigError
+from usm_qp.params import Params
+from usm_qp.scenarios.config import Scenario
+from usm_qp.scenarios.modes import CONTROL_MODES
+from usm_qp.scenarios.wording import key_error
 
 
-def _display(path: tuple) -> str:
-    """``('control', 'dynamic', 'kp')`` -> ``[control.dynamic] kp``; top level: ``kp``."""
-    names = [str(p) for p in path if not isinstance(p, int)]
-    if len(names) <= 1:
-        return names[0] if names else "(file)"
-    return f"[{'.'.join(names[:-1])}] {names[-1]}"
+def _table_class(annotation) -> type[Params] | None:
+    """The Params class of a field annotation (``X`` or ``X | None``), else None."""
+    if isinstance(annotation, type) and issubclass(annotation, Params):
+        return annotation
+    if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) is typing.Union:
+        tables = [t for t in typing.get_args(annotation) if _table_class(t)]
+        return tables[0] if tables else None
+    return None
 
 
-def _line_of(text: str, path: tuple) -> int | None:
-    """Line (1-based) of the key at ``path`` in a TOML text, or of its table's header."""
-    names = [str(p) for p in path if not isinstance(p, int)]
-    table, key = ".".join(names[:-1]), names[-1] if names else ""
-    current, header_line = "", None
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if line.startswith("[") and not line.startswith("[["):
-            current = line.strip("[]").strip()
-            if current == ".".join(names) or current == table:
-                header_line = header_line or number
-            continue
-        if current == table and line.split("=")[0].strip() == key and "=" in line:
-            return number
-    return header_line
+def _keys_of(loc: tuple) -> tuple[str, ...]:
+    """The schema keys that ``loc`` (a pydantic error location) passes through; list
+    indices and union tags after the last key are dropped."""
+    model, keys = Scenario, []
+    for part in loc:
+        field = model.model_fields.get(part) if isinstance(part, str) else None
+        if field is None:
+            break
+        keys.append(part)
+        model = _table_class(field.annotation)
+        if model is None:
+            break
+    return tuple(keys)
 
 
-class _Source:
-    """Where a scenario came from: the file name, its text, and the --set overrides."""
-
-    def __init__(self, name: str, text: str, overridden: dict[tuple, str] | None = None):
-        self.name, self.text, self.overridden = name, text, overridden or {}
-
-    def error(self, path: tuple, message: str) -> ConfigError:
-        keys = tuple(p for p in path if not isinstance(p, int))
-        if keys in self.overridden:
-            return ConfigError(f"{self.overridden[keys]}: {message}")
-        line = _line_of(self.text, keys) if keys else None
-        where = f"{self.name}:{line}" if line else self.name
-        return ConfigError(f"{where}: {_display(keys)}: {message}")
+def _holder_field(keys: list[str]):
+    """The annotation of the field at ``keys``."""
+    return _parent(keys).model_fields[keys[-1]].annotation
 
 
-def _field_type(path: tuple):
-    """The annotated type of the key at ``path`` (None when it is not a schema key)."""
-    node, hint = Scenario, None
-    for name in path:
-        fields = getattr(node, "__dataclass_fields__", {})
-        if name not in fields:
+def _parent(keys) -> type[Params]:
+    """The table class holding the key ``keys[-1]``."""
+    model = Scenario
+    for name in keys[:-1]:
+        model = _table_class(model.model_fields[name].annotation)
+    return model
+
+
+def _blamed(keys: tuple[str, ...], message: str) -> tuple[tuple[str, ...], str]:
+    """A check's message ``"key: ..."`` or ``"table.key: ..."`` (relative to the table at
+    ``keys``) re-rooted onto that key; a message that opens with a key's name (``"u_min
+    has ..."``) is put on that key as it is."""
+    model = _table_class(_holder_field(list(keys))) if keys else Scenario
+    head, sep, rest = message.partition(": ")
+    if sep and " " not in head:
+        path, inner = list(keys), model
+        for name in head.split("."):
+            if inner is None or name not in inner.model_fields:
+                break
+            path.append(name)
+            inner = _table_class(inner.model_fields[name].annotation)
+        else:
+            return tuple(path), rest
+    first = message.split(" ", 1)[0]
+    if model is not None and first in model.model_fields:
+        return (*keys, first), message
+    return keys, message
+
+
+def _count(value) -> int | None:
+    return len(value) if isinstance(value, list | tuple) else None
+
+
+def _entry_type(keys: tuple[str, ...], indices: tuple[int, ...]):
+    """The annotation of the list entry at ``indices`` inside the field at ``keys``."""
+    annotation = _holder_field(list(keys))
+    for i in indices:
+        options = (typing.get_args(annotation) if typing.get_origin(annotation) in
+                   (typing.Union, types.UnionType) else (annotation,))
+        tuples = [o for o in options if typing.get_origin(o) is tuple]
+        if not tuples:
             return None
-        hint = typing.get_type_hints(node)[name]
-        node = hint
-    return hint
+        args = typing.get_args(tuples[0])
+        annotation = args[0] if Ellipsis in args else args[min(i, len(args) - 1)]
+    return annotation
 
 
-def _message(error: dict, table: dict) -> str:
-    """One readable line for one pydantic error."""
-    kind, value, loc = error["type"], error.get("input"), tuple(error["loc"])
-    if kind == "unexpected_keyword_argument":
-        return "unknown key"
-    if kind == "missing" and not (loc and isinstance(loc[-1], int)):
+def _fixed_length(annotation) -> int | None:
+    """n for ``tuple[T1, ..., Tn]`` (also inside ``X | None``), None otherwise."""
+    options = (typing.get_args(annotation) if typing.get_origin(annotation) in
+               (typing.Union, types.UnionType) else (annotation,))
+    for option in options:
+        args = typing.get_args(option) if typing.get_origin(option) is tuple else ()
+        if args and Ellipsis not in args:
+            return len(args)
+    return None
+
+
+def _length_message(error: dict, keys: tuple[str, ...]) -> str | None:
+    """"expected n values, got m" for a list of the wrong length (None if it is not)."""
+    kind, ctx, value = error["type"], error.get("ctx", {}), error.get("input")
+    indices = tuple(p for p in error["loc"][len(keys):] if isinstance(p, int))
+    if kind == "missing" and indices:  # a fixed-length list too short: loc ends at the gap
+        container, n = indices[:-1], _fixed_length(_entry_type(keys, indices[:-1]))
+    elif kind in ("too_short", "too_long"):
+        container, n = indices, _fixed_length(_entry_type(keys, indices))
+        value = ctx.get("actual_length", _count(value))
+    else:
+        return None
+    got = value if isinstance(value, int) else _count(value)
+    if n is None:
+        bound = ctx.get("min_length" if kind == "too_short" else "max_length")
+        n = f"at {'least' if kind == 'too_short' else 'most'} {bound}"
+    where = f"entry {container[-1]}: " if container else ""
+    return f"{where}expected {n} value{'' if n == 'at least 1' else 's'}, got {got}"
+
+
+def _message(error: dict, keys: tuple[str, ...]) -> str:
+    """One readable line for one pydantic error at the schema key ``keys``."""
+    kind, value, ctx = error["type"], error.get("input"), error.get("ctx", {})
+    if kind == "extra_forbidden":
+        valid = [k for k in _parent(keys).model_fields if k != "source"]
+        return f"unknown key; valid keys: {', '.join(valid)}"
+    if kind == "missing" and not isinstance(error["loc"][-1], int):
         return "missing required key"
-    if kind in ("missing", "too_long", "too_short"):  # a fixed-length list of the wrong size
-        keys = tuple(p for p in loc if not isinstance(p, int))
-        args = typing.get_args(_field_type(keys))
-        given = table
-        for name in keys:
-            given = given.get(name, []) if isinstance(given, dict) else []
-        return f"expected {len(args)} values, got {len(given)}"
+    length = _length_message(error, keys)
+    if length is not None:
+        return length
+    if kind == "value_error":
+        return str(ctx.get("error", error["msg"]))
     msg = error["msg"][0].lower() + error["msg"][1:]
     return f"{msg}, got {value!r}"
 
 
-def _unknown_key_hint(path: tuple) -> str:
-    """The valid keys of the table that holds ``path`` (for an unknown-key message)."""
-    node = Scenario
-    for name in path[:-1]:
-        hint = node.__dataclass_fields__.get(name)
-        if hint is None or not hasattr(hint.default_factory, "__dataclass_fields__"):
-            return ""
-        node = hint.default_factory
-    keys = [k for k in node.__dataclass_fields__ if k != "source"]
-    return f"; valid keys: {', '.join(keys)}"
+class _Unvalidated:
+    """What :func:`key_error` needs of a scenario that did not validate."""
+
+    def __init__(self, source: str, overridden: dict):
+        self.source, self._overridden, self.name = source, overridden, Path(source).stem
 
 
-def _validate(table: dict, source: _Source) -> Scenario:
+def _validate(table: dict, path: Path, text: str, labels: dict) -> Scenario:
     try:
-        return _ADAPTER.validate_json(json.dumps(table), strict=True)
+        scenario = Scenario.model_validate(table)
     except ValidationError as e:
         error = e.errors()[0]
-        path = tuple(error["loc"])
-        message = _message(error, table)
-        if error["type"] == "unexpected_keyword_argument":
-            message += _unknown_key_hint(path)
-        raise source.error(path, message) from None
-    except ValueError as e:  # json.dumps of a TOML date or time
-        raise ConfigError(f"{source.name}: unsupported value ({e})") from None
+        loc = tuple(error["loc"])
+        keys = _keys_of(loc)
+        if error["type"] == "extra_forbidden":  # the unknown key itself
+            keys = (*keys, str(loc[len(keys)]))
+        message = _message(error, keys)
+        if error["type"] == "value_error":
+            keys, message = _blamed(keys, message)
+        raise key_error(_Unvalidated(str(path), labels), keys, message, text) from None
+    scenario._overridden = labels
+    return scenario
 
 
-def _check(s: Scenario, source: _Source) -> None:
-    """Checks across fields and against the installed world (solvers, files)."""
-    def need(ok: bool, key: str, message: str):
-        if not ok:
-            raise source.error(tuple(key.split(".")), message)
-
-    sim = s.simulation
-    need(sim.control_hz <= sim.physics_hz, "simulation.control_hz", "must be <= physics_hz")
-    need(sim.hydro_hz <= sim.physics_hz, "simulation.hydro_hz", "must be <= physics_hz")
-    need(all(len(row) == 4 for row in s.current.table), "current.table",
-         "rows must be [t, vx, vy, vz]")
-    need(s.control.mode in CONTROL_MODES, "control.mode",
-         f"must be one of {', '.join(CONTROL_MODES)}, not {s.control.mode!r}")
-    need(s.allocation.method in ALLOCATIONS, "allocation.method",
-         f"must be one of {', '.join(ALLOCATIONS)}, not {s.allocation.method!r}")
-    need(s.resolution in RESOLUTIONS, "resolution",
-         f"must be one of {', '.join(RESOLUTIONS)}, not {s.resolution!r}")
-    for key, solver in (("allocation.solver", s.allocation.solver),
-                        ("resolution_solver", s.resolution_solver)):
-        try:
-            check_solver(solver)
-        except SolverNotFound as e:
-            raise source.error(tuple(key.split(".")), str(e)) from e
-    _check_guidance(s, need)
-    _check_avoidance(s, need)
-    _check_faults(s, need)
-    need(not s.robot or s.robot_path.is_file(), "robot", f"file not found: {s.robot_path}")
-    for key in ("target_position", "target_rpy_deg"):
-        value = getattr(s.control.pose, key)
-        need(len(value) in (0, 3), f"control.pose.{key}", "expected 3 numbers")
-
-
-def _check_guidance(s: Scenario, need) -> None:
-    g = s.guidance
-    need(g.path in PATHS, "guidance.path", f"must be one of {PATHS}, not {g.path!r}")
-    need(all(len(w) == 3 for w in g.waypoints), "guidance.waypoints", "rows must be [x, y, z]")
-    if s.control.mode == "path_following":
-        need(bool(g.waypoints) != bool(g.path), "guidance.waypoints",
-             "give either waypoints or a generated path, not both or neither")
-    if g.path == "spiral":
-        need(len(g.spiral_start) == 2, "guidance.spiral_start", "expected [x, y]")
-        need(len(g.spiral_z) in (0, 2), "guidance.spiral_z", "expected [z_start, z_end]")
-        need(g.spiral_turns == int(g.spiral_turns), "guidance.spiral_turns",
-             "must be a whole number")
-
-
-def _check_faults(s: Scenario, need) -> None:
-    """Fallback chain and thruster failures (the thruster count is checked with the robot)."""
-    chain = s.resolution_fallback
-    for k, name in enumerate(chain):
-        if name == "srmtp":
-            need(k == len(chain) - 1, "resolution_fallback", "srmtp must come last")
-            continue
-        try:
-            check_solver(name)
-        except SolverNotFound as e:  # need() raises the ConfigError, e as its context
-            need(False, "resolution_fallback", str(e))
-    f = s.faults
-    need(f.mode in FAULT_MODES, "faults.mode",
-         f"must be one of {', '.join(FAULT_MODES)}, not {f.mode!r}")
-    need(all(j >= 1 for j in f.thrusters), "faults.thrusters",
-         "thrusters are numbered from 1")
-    need(len(set(f.thrusters)) == len(f.thrusters), "faults.thrusters", "repeated thruster")
-
-
-def _check_avoidance(s: Scenario, need) -> None:
-    a = s.avoidance
-    need(a.form in AVOIDANCE_FORMS, "avoidance.form",
-         f"must be one of tasks, damper (or empty), not {a.form!r}")
-    safety, influence = damper_distances(a)
-    need(safety < influence, "avoidance.influence",
-         "must exceed the safety distance (safety, or radius when safety = 0)")
-    if s.control.mode == "collision_avoidance":
-        need(bool(a.scene), "avoidance.scene", "missing: the obstacle scene MJCF")
-        need(len(a.goal) == 3, "avoidance.goal", "expected [x, y, z]")
-    if a.scene:
-        need(s.scene_path.is_file(), "avoidance.scene", f"file not found: {s.scene_path}")
+UNSET = object()  # an override that removes a key: ``--set guidance.path=`` (or ``=""``)
 
 
 def parse_override(text: str) -> tuple[tuple[str, ...], object]:
     """``"control.dynamic.kp=[1,1,1,1,1,1]"`` -> (key path, value); the value is read as TOML
-    (numbers, booleans, lists, quoted strings), or taken as a bare string."""
+    (numbers, booleans, lists, quoted strings), or taken as a bare string. An empty value
+    (``key=`` or ``key=""``) is :data:`UNSET`: the key is removed, so its default applies
+    (TOML has no null, so this is how an optional key is unset from the command line)."""
     key, sep, raw = text.partition("=")
     path = tuple(k.strip() for k in key.strip().split("."))
     if not sep or not all(path):
@@ -216,7 +188,7 @@ def parse_override(text: str) -> tuple[tuple[str, ...], object]:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()
-    return path, value
+    return path, UNSET if value == "" else value
 
 
 def _apply(table: dict, path: tuple[str, ...], value) -> None:
@@ -226,7 +198,10 @@ def _apply(table: dict, path: tuple[str, ...], value) -> None:
         if not isinstance(child, dict):
             raise ConfigError(f"--set {'.'.join(path)}: {name} is not a table")
         node = child
-    node[path[-1]] = value
+    if value is UNSET:
+        node.pop(path[-1], None)
+    else:
+        node[path[-1]] = value
 
 
 # keyword overrides of the CLI: the key they set and the flag that names them in errors
@@ -239,6 +214,18 @@ CLI_SHORTHANDS = {
 }
 
 
+def _read(path: Path) -> tuple[str, dict]:
+    if not path.is_file():
+        raise ConfigError(f"{path}: scenario file not found")
+    try:
+        text = path.read_text()
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path.name}: malformed TOML ({e})") from e
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path.name}: not a text file ({e.reason})") from e
+
+
 def load_scenario(path: str | Path, sets=(), **overrides) -> Scenario:
     """Read and validate a scenario TOML.
 
@@ -247,16 +234,14 @@ def load_scenario(path: str | Path, sets=(), **overrides) -> Scenario:
     CLI shorthands ``allocation_method`` / ``allocation_solver``. Both are applied to the
     file's table before validation, so they are checked like the file itself.
     """
+    if not isinstance(path, str | Path) or not str(path):
+        raise ConfigError(f"load_scenario: path must be a file path, got {path!r}")
+    if isinstance(sets, str) or not isinstance(sets, list | tuple) or not all(
+            isinstance(item, str) for item in sets):
+        raise ConfigError(f"load_scenario: sets must be a list of 'table.key=value' strings, "
+                          f"got {sets!r}")
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: scenario file not found")
-    try:
-        text = path.read_text()
-        table = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path.name}: malformed TOML ({e})") from e
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{path.name}: not a text file ({e.reason})") from e
+    text, table = _read(path)
     labels = {}
     for item in sets:
         key, value = parse_override(item)
@@ -268,39 +253,72 @@ def load_scenario(path: str | Path, sets=(), **overrides) -> Scenario:
             _apply(table, key, value)
             labels[key] = CLI_SHORTHANDS.get(name, (name, f"--set {name}"))[1]
     table["source"] = str(path)
-    source = _Source(path.name, text, labels)
-    scenario = _validate(table, source)
-    _check(scenario, source)
-    return scenario
+    return _validate(table, path, text, labels)
+
+
+def _type_name(prop: dict) -> str:
+    """A JSON-schema property's type, in words (``number``, ``array``, ``string or
+    unset``)."""
+    if "anyOf" in prop:
+        kinds = [_type_name(p) for p in prop["anyOf"] if p.get("type") != "null"]
+        optional = any(p.get("type") == "null" for p in prop["anyOf"])
+        return " or ".join(kinds) + (" (optional)" if optional else "")
+    if "enum" in prop:
+        return " / ".join(f"`{v}`" for v in prop["enum"])
+    return prop.get("type", "")
+
+
+def _origin(table: type[Params]) -> str:
+    """Which component's parameter class a table is (``usm_qp.control.dynamic.DynamicParams``,
+    possibly extended by scenario keys), or that it is a scenario table."""
+    if table.__module__ != Scenario.__module__:
+        return f"The parameter object `{table.__module__}.{table.__qualname__}`."
+    components = [c for c in table.__bases__ if issubclass(c, Params) and c is not Params]
+    if not components:
+        return "A scenario table."
+    own = [k for k in table.model_fields if not any(k in c.model_fields for c in components)]
+    names = " + ".join(f"`{c.__module__}.{c.__qualname__}`" for c in components)
+    extra = f" + the scenario's {', '.join(f'`{k}`' for k in own)}" if own else ""
+    return f"The parameter object {names}{extra}."
+
+
+def _schema_table(lines: list[str], table: type[Params], node: dict, defs: dict,
+                  prefix: str) -> None:
+    lines.extend([f"## `{prefix or 'top level'}`", "", node.get("description", ""), "",
+                  _origin(table) if prefix else "", "",
+                  "| key | type | default | description |", "|---|---|---|---|"])
+    subtables = []
+    for key, prop in node["properties"].items():
+        if key == "source":
+            continue
+        ref = prop.get("$ref") or (prop.get("allOf") or [{}])[0].get("$ref")
+        if ref:
+            inner = _table_class(table.model_fields[key].annotation)
+            subtables.append((key, inner, defs[ref.split("/")[-1]]))
+            continue
+        default = f"`{json.dumps(prop['default'])}`" if "default" in prop else "required"
+        if prop.get("default", 0) is None:
+            default = "unset"
+        lines.append(f"| `{key}` | {_type_name(prop)} | {default} | "
+                     f"{prop.get('description', '')} |")
+    lines.append("")
+    for key, inner, sub in subtables:
+        _schema_table(lines, inner, sub, defs, f"{prefix}.{key}" if prefix else key)
 
 
 def schema_markdown() -> str:
-    """The scenario-file reference (every table and key, type, default, description)."""
-    schema = _ADAPTER.json_schema()
-    defs = schema.get("$defs", {})
+    """The scenario-file reference (every table and key, type, default, description, and
+    the registered control modes)."""
+    schema = Scenario.model_json_schema()
     lines = ["# Scenario file reference", "",
-             "Generated from the schema in `usm_qp/scenarios/config.py` by "
+             "Generated from the parameter classes that the tables are (see "
+             "`usm_qp/scenarios/config.py`) by "
              "`python -m usm_qp.scenarios.reference > docs/scenario_reference.md`; "
-             "a test keeps it current.", ""]
-
-    def table(name: str, node: dict, prefix: str) -> None:
-        lines.extend([f"## `{prefix or 'top level'}`", "", node.get("description", ""), "",
-                      "| key | type | default | description |", "|---|---|---|---|"])
-        subtables = []
-        for key, prop in node["properties"].items():
-            if key == "source":
-                continue
-            ref = prop.get("$ref") or (prop.get("allOf") or [{}])[0].get("$ref")
-            if ref:
-                subtables.append((key, defs[ref.split("/")[-1]]))
-                continue
-            kind = prop.get("type", "")
-            default = f"`{json.dumps(prop['default'])}`" if "default" in prop else "required"
-            lines.append(f"| `{key}` | {kind} | {default} | {prop.get('description', '')} |")
-        lines.append("")
-        for key, sub in subtables:
-            table(key, sub, f"{prefix}.{key}" if prefix else key)
-
-    table("Scenario", schema, "")
+             "a test keeps it current. A key left out takes its default; an *unset* "
+             "default means the key is optional and its description says what applies "
+             "without it.", "", "## Control modes (`[control] mode`)", "",
+             "| mode | what it runs |", "|---|---|"]
+    lines += [f"| `{m.name}` | {m.description} |" for m in CONTROL_MODES.values()]
+    lines.append("")
+    _schema_table(lines, Scenario, schema, schema.get("$defs", {}), "")
     return "\n".join(lines) + "\n"
-

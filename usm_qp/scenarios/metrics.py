@@ -1,4 +1,9 @@
-"""Run metrics (SPEC section 8): timing, thrust, saturation, memory, and per-scenario figures."""
+"""Run metrics: timing, thrust, saturation, memory, and per-scenario figures.
+
+What a metric needs from the controller comes from its ``diagnostics()`` record (the
+controller protocol of :mod:`usm_qp.control.controllers`); everything else from the
+scenario and the logged time series.
+"""
 
 from __future__ import annotations
 
@@ -27,7 +32,24 @@ def attitude_from_upright(q: np.ndarray) -> np.ndarray:
     return np.degrees(pin.rpy.matrixToRpy(_UPRIGHT.T @ R))
 
 
-def compute_metrics(scenario, log: RunLog, q0: np.ndarray, target: pin.SE3 | None) -> dict:
+def _mode_metrics(mode: str, log: RunLog, q0: np.ndarray, diagnostics: dict) -> dict:
+    """Drift, open-loop and station-keeping figures."""
+    if mode == "none":
+        depth = log.q[:, 2] - q0[2]
+        return {"depth_drift_m": float(np.max(np.abs(depth))),
+                "final_roll_deg": float(abs(attitude_from_upright(log.q[-1])[0]))}
+    if mode == "open_loop":
+        return {"final_surge_speed_mps": float(log.zeta[-1, 0])}
+    if "target_position" in diagnostics:
+        error = np.linalg.norm(log.q[:, :3] - np.asarray(diagnostics["target_position"]),
+                               axis=1)
+        return {"position_error_max_m": float(error.max()),
+                "position_error_final_m": float(error[-1]),
+                "mean_wrench_error": float(np.nanmean(log.wrench_error))}
+    return {}
+
+
+def compute_metrics(scenario, log: RunLog, q0: np.ndarray, diagnostics: dict) -> dict:
     """metrics.json content: the common figures plus those of the scenario's control mode."""
     dt = 1.0 / scenario.simulation.control_hz
     total = log.timing.sum(axis=1) * 1e6
@@ -48,37 +70,28 @@ def compute_metrics(scenario, log: RunLog, q0: np.ndarray, target: pin.SE3 | Non
         "saturation_fraction": float(np.mean(log.saturated)),
         "peak_rss_mb": peak_rss_mb(),
     }
-    mode = scenario.control.mode
-    if mode == "none":
-        depth = log.q[:, 2] - q0[2]
-        roll = np.array([attitude_from_upright(q)[0] for q in log.q[-1:]])
-        metrics["depth_drift_m"] = float(np.max(np.abs(depth)))
-        metrics["final_roll_deg"] = float(abs(roll[-1]))
-    elif mode == "open_loop":
-        metrics["final_surge_speed_mps"] = float(log.zeta[-1, 0])
-    elif target is not None:
-        error = np.linalg.norm(log.q[:, :3] - target.translation, axis=1)
-        metrics["position_error_max_m"] = float(error.max())
-        metrics["position_error_final_m"] = float(error[-1])
-        metrics["mean_wrench_error"] = float(np.nanmean(log.wrench_error))
-    return metrics
+    return metrics | _mode_metrics(scenario.control.mode, log, q0, diagnostics)
 
 
-def solver_fallback_metrics(controller) -> dict:
-    """``solver_fallbacks``: rejected attempts of the resolution's fallback chain and the
-    allocator's QP failures that fell back to pinv + clip (docs/reliability.md)."""
-    resolution = getattr(controller, "resolution", None)
-    counts = getattr(resolution, "fallback_counts", {})
+def solver_fallback_metrics(diagnostics: dict) -> dict:
+    """``solver_fallbacks``: rejected attempts of the resolution's fallback chain (per
+    reason and back-end) and the entry that answered each tick, the ticks whose levels
+    were degraded (per reason, with or without a chain), and the allocator's QP failures
+    that fell back to pinv + clip (docs/reliability.md)."""
+    resolution = diagnostics.get("resolution") or {}
+    rejected = resolution.get("fallbacks", {})  # back-end -> reason -> rejected attempts
     by_reason, by_backend = {}, {}
-    for (backend, reason), n in sorted(counts.items()):
-        by_reason[reason] = by_reason.get(reason, 0) + n
-        by_backend[backend] = by_backend.get(backend, 0) + n
-    allocator = getattr(controller, "allocator", None)
-    allocation = dict(sorted(getattr(allocator, "fallbacks", {}).items()))
-    return {"count": int(sum(counts.values())), "by_reason": by_reason,
-            "by_backend": by_backend,
-            "solved_by": dict(sorted(getattr(resolution, "solved_by", {}).items())),
-            "allocation_count": int(sum(allocation.values())), "allocation": allocation}
+    for backend, reasons in sorted(rejected.items()):
+        for reason, n in sorted(reasons.items()):
+            by_reason[reason] = by_reason.get(reason, 0) + n
+            by_backend[backend] = by_backend.get(backend, 0) + n
+    allocation = diagnostics.get("allocation") or {}
+    return {"count": int(sum(by_backend.values())), "by_reason": by_reason,
+            "by_backend": by_backend, "solved_by": resolution.get("answered_by", {}),
+            "degraded_ticks": resolution.get("degraded_ticks", 0),
+            "degraded_by_reason": resolution.get("degraded_by_reason", {}),
+            "allocation_count": allocation.get("fallback_count", 0),
+            "allocation": allocation.get("fallbacks", {})}
 
 
 def thruster_failure_metrics(scenario, log: RunLog, series: dict) -> dict:
@@ -105,11 +118,11 @@ def thruster_failure_metrics(scenario, log: RunLog, series: dict) -> dict:
     return {"thruster_failure": out}
 
 
-def reliability_metrics(scenario, log: RunLog, controller, series: dict) -> dict:
+def reliability_metrics(scenario, log: RunLog, diagnostics: dict, series: dict) -> dict:
     """metrics.json entries of docs/reliability.md: solver fallbacks, thruster failure."""
     metrics = {}
-    if hasattr(controller, "resolution") or hasattr(controller, "allocator"):
-        metrics["solver_fallbacks"] = solver_fallback_metrics(controller)
+    if "resolution" in diagnostics or "allocation" in diagnostics:
+        metrics["solver_fallbacks"] = solver_fallback_metrics(diagnostics)
     if scenario.faults.thrusters:
         metrics.update(thruster_failure_metrics(scenario, log, series))
     return metrics

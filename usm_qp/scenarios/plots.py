@@ -46,15 +46,28 @@ def write_plots(log: RunLog, out: Path, series: dict | None = None,
     fig.suptitle("base velocity (body frame) and reference")
     paths.append(_save(fig, out / "velocities.png"))
 
+    paths.append(_save(_thrust_figure(log), out / "thrust.png"))
+    return paths
+
+
+def _thrust_figure(log: RunLog):
+    """Thrust per thruster with the limits: one dotted pair of lines per distinct
+    (lower, upper) range, labelled with the thrusters that have it."""
     fig, ax = plt.subplots(figsize=(10, 4))
     for j in range(log.thrust.shape[1]):
         ax.plot(log.t, log.thrust[:, j], label=f"thruster {j + 1}")
-    for limit in (log.u_max.max(), -log.u_max.max()):
-        ax.axhline(limit, color="k", linestyle=":", linewidth=1)
-    ax.set(xlabel="t [s]", ylabel="thrust [N]", title="thrust per thruster (dotted: saturation)")
+    ranges: dict[tuple[float, float], list[int]] = {}
+    for j, limits in enumerate(zip(log.thrust_lower, log.thrust_upper, strict=True)):
+        ranges.setdefault((float(limits[0]), float(limits[1])), []).append(j + 1)
+    for k, ((lower, upper), which) in enumerate(ranges.items()):
+        style = {"color": ("k", "0.45", "0.7")[k % 3], "linestyle": (":", "-.", "--")[k // 3 % 3],
+                 "linewidth": 1}
+        ax.axhline(lower, **style, label=f"limits [{lower:g}, {upper:g}] N: "
+                                         f"{', '.join(map(str, which))}")
+        ax.axhline(upper, **style)
+    ax.set(xlabel="t [s]", ylabel="thrust [N]", title="thrust per thruster and its limits")
     ax.legend(ncol=4, fontsize="small")
-    paths.append(_save(fig, out / "thrust.png"))
-    return paths
+    return fig
 
 
 def _save(fig, path: Path) -> Path:

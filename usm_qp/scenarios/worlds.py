@@ -1,4 +1,4 @@
-"""Seeded cluttered worlds for Monte-Carlo collision-avoidance runs (issue 8).
+"""Seeded cluttered worlds for Monte-Carlo collision-avoidance runs.
 
 Generator (:func:`obstacle_field`), for seed s:
 
@@ -12,9 +12,10 @@ Generator (:func:`obstacle_field`), for seed s:
 * an obstacle is rejected and redrawn (up to 200 tries) when its bounding sphere comes
   closer than ``gap`` to another's, so a passage of at least ``gap`` metres (about four
   robot diameters at the default) always exists between any two obstacles;
-* the robot itself stays in ``robots/eely.xml``; the world file ``<include>``s it by
-  absolute path, so MuJoCo simulates both and :class:`usm_qp.collision.World` reads the
-  obstacles. The same seed always gives the same file.
+* a world is an obstacle-only scene (angles in radians): the simulator attaches it to
+  the scenario's robot, whichever it is (:mod:`usm_qp.simulation.scene_model`), and
+  :class:`usm_qp.collision.World` reads its obstacles. It names no file, so it can be
+  sent anywhere. The same seed always gives the same text.
 """
 
 from __future__ import annotations
@@ -23,8 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from usm_qp.paths import DEFAULT_ROBOT
 
 OBSTACLE_STYLE = 'contype="0" conaffinity="1" group="2" rgba="0.45 0.5 0.55 1"'
 
@@ -57,7 +56,7 @@ def _geom(kind: str, centre: np.ndarray, size: float, yaw: float, p: FieldParams
 
 
 def obstacle_field(seed: int, params: FieldParams | None = None) -> str:
-    """The MJCF text of world ``seed`` (robot included), reproducible from the seed."""
+    """The MJCF text of world ``seed`` (obstacles only), reproducible from the seed."""
     p = params or FieldParams()
     rng = np.random.default_rng(seed)
     kinds = ("upright_cylinder", "horizontal_cylinder", "box", "sphere")
@@ -83,7 +82,7 @@ def obstacle_field(seed: int, params: FieldParams | None = None) -> str:
         f'    <body name="obstacle_{i}">\n      {g} name="obstacle_{i}_0" {OBSTACLE_STYLE}/>\n'
         f"    </body>" for i, g in enumerate(geoms))
     return (f'<!-- usm_qp.scenarios.worlds.obstacle_field(seed={seed}) -->\n'
-            f'<mujoco model="field_{seed}">\n  <include file="{DEFAULT_ROBOT}"/>\n'
+            f'<mujoco model="field_{seed}">\n  <compiler angle="radian"/>\n'
             f"  <worldbody>\n{bodies}\n  </worldbody>\n</mujoco>\n")
 
 

@@ -4,7 +4,8 @@ MuJoCo (option density 0) supplies rigid-body dynamics only; this module adds, p
 i, in one pass of numpy over all modules:
 
 * **restoring forces**: buoyancy rho V_i g up at the centre of buoyancy, ``cb_offset`` above
-  the centre of gravity (body -z when upright), V_i = m_i / rho (neutral);
+  the centre of gravity (body -z when upright), V_i the module's displaced volume (the
+  MJCF's ``volume_BODY`` numeric, or its collision geom's volume: docs/robot.md);
 * **strip-theory (Morison) drag** on the velocity relative to the water: axial skin
   friction -1/2 rho C_f S_w |u| u (S_w = 2 pi r l), cross-flow drag -1/2 rho C_d (2 r)
   |v_perp| v_perp per unit length integrated with Gauss points along the module (which
@@ -19,32 +20,32 @@ Every coefficient and its source is in ``docs/hydrodynamics.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from usm_qp.control.added_mass import RHO_WATER
-from usm_qp.errors import ConfigError
+from usm_qp.control.added_mass import AddedMassParams
+from usm_qp.errors import SimulationError
+from usm_qp.params import F
 
 GAUSS_X = np.array([-1.0, 1.0]) / np.sqrt(3.0)  # 2-point Gauss-Legendre on [-1, 1], weights 1
 
 
-@dataclass(frozen=True)
-class HydroParams:
-    """Hydrodynamic coefficients (docs/hydrodynamics.md gives the sources)."""
+class HydroParams(AddedMassParams):
+    """Hydrodynamic coefficients (docs/hydrodynamics.md gives the sources); the scenario's
+    ``[hydrodynamics]`` table. The water density and the axial added mass (inherited from
+    :class:`~usm_qp.control.added_mass.AddedMassParams`) are the controller's too."""
 
-    rho: float = RHO_WATER  # [kg/m^3] sea water
-    gravity: float = 9.81  # [m/s^2]
-    cb_offset: float = 0.02  # [m] centre of buoyancy above the centre of gravity
-    skin_friction: float = 0.006  # C_f on the wetted area 2 pi r l [-]
-    cross_flow: float = 1.1  # C_d of a circular cylinder in cross flow, per 2 r of length [-]
-    nose_drag: float = 0.3  # C_n on the frontal area pi r^2 of the leading end [-]
-    roll_damping: float = 0.1  # linear roll damping per metre of module [N m s / rad / m]
+    error = SimulationError
 
-    def __post_init__(self):
-        for name, value in vars(self).items():
-            if not np.isfinite(value) or value < 0.0:
-                raise ConfigError(f"hydrodynamics: {name} must be finite and >= 0, not {value}")
+    gravity: float = F(9.81, "gravitational acceleration [m/s^2]", ge=0.0)
+    cb_offset: float = F(0.02, "centre of buoyancy above the centre of gravity [m]", ge=0.0)
+    skin_friction: float = F(0.006, "axial skin-friction coefficient C_f on the wetted "
+                             "area 2 pi r l [-]", ge=0.0)
+    cross_flow: float = F(1.1, "cross-flow drag coefficient C_d of a circular cylinder, per "
+                          "2 r of length [-]", ge=0.0)
+    nose_drag: float = F(0.3, "nose drag coefficient C_n on the frontal area pi r^2 of the "
+                         "leading end [-]", ge=0.0)
+    roll_damping: float = F(0.1, "linear roll damping per metre of module [N m s/rad/m]",
+                            ge=0.0)
 
 
 def cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -61,7 +62,8 @@ def cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.nda
 class HydroModel:
     """Hydrodynamic wrenches on n modules from MuJoCo body states (world frame, at each CM).
 
-    ``lengths``, ``radii``, ``masses`` are per module (in the caller's body order);
+    ``lengths``, ``radii`` [m] and displaced ``volumes`` [m^3] are per module (in the
+    caller's body order);
     ``front``/``tail`` are positions in that order of the modules whose free ends meet the
     flow when surging forward/backward; ``extra_mass`` (kg, per module) is the mass added to
     the MuJoCo bodies for the added mass, whose weight is cancelled here, and
@@ -69,12 +71,12 @@ class HydroModel:
     acceleration (both from :mod:`usm_qp.simulation.simulator`).
     """
 
-    def __init__(self, params: HydroParams, lengths, radii, masses, front: int, tail: int,
+    def __init__(self, params: HydroParams, lengths, radii, volumes, front: int, tail: int,
                  extra_mass=None, surge_correction=None):
         p = params
         self.params = params
         n = len(lengths)
-        lengths, radii, masses = (np.asarray(x, dtype=float) for x in (lengths, radii, masses))
+        lengths, radii, volumes = (np.asarray(x, dtype=float) for x in (lengths, radii, volumes))
         extra = np.zeros(n) if extra_mass is None else np.asarray(extra_mass, dtype=float)
         self.surge_correction = (np.zeros(n) if surge_correction is None
                                  else np.asarray(surge_correction, dtype=float))
@@ -94,21 +96,22 @@ class HydroModel:
         self.k_roll_quad = half * p.skin_friction * 2.0 * np.pi * radii * lengths * radii**3
         # world-frame vertical force: buoyancy of the displaced volume, and the cancelled
         # weight of the added mass put into the MuJoCo body
-        self.buoyancy = p.rho * (masses / p.rho) * p.gravity  # [N]
+        self.buoyancy = p.rho * volumes * p.gravity  # [N]
         self.lift = self.buoyancy + extra * p.gravity
         self.h_buoyancy = p.cb_offset * self.buoyancy  # CB at (0, 0, -h): body z is down
         self._in = np.empty((n, 3, 2))  # work buffers: [v, w] in, [f, m] out
         self._out = np.empty((n, 3, 2))
 
-    def wrench(self, ximat, v_cm, w, current, acc=None):
+    def wrench(self, xmat, v_cm, w, current, acc=None):
         """World-frame (force, torque) at each module CM, arrays of shape (n, 3) each.
 
-        ``ximat`` (n, 9) are MuJoCo's CM-frame orientations of the module bodies, ``v_cm``
+        ``xmat`` (n, 9) are the module bodies' orientations (MuJoCo's ``xmat``: x along
+        the module axis), ``v_cm``
         and ``w`` (n, 3) their CM and angular velocities in world axes, ``current`` the
         water velocity (3,) [m/s], ``acc`` the CM accelerations (n, 3) of the last step for
         the surge correction (or None).
         """
-        R = ximat.reshape(-1, 3, 3)  # world from module
+        R = xmat.reshape(-1, 3, 3)  # world from module
         vin, out = self._in, self._out
         np.subtract(v_cm, current, out=vin[:, :, 0])  # CM velocity through the water
         vin[:, :, 1] = w

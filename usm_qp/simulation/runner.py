@@ -7,25 +7,64 @@ logging a time series. Joint references are the controller's ``joint_ref``, or i
 non-finite state or a MuJoCo bad-acceleration warning stops the run with
 :class:`DivergenceError`, which says when and why. Scheduled thruster faults
 (:mod:`usm_qp.simulation.faults`) are applied at the start of the tick they fall in.
+
+**The on-tick hook.** ``run(..., on_tick=f)`` calls ``f(tick)`` after every tick's step
+with a :class:`Tick` (the tick's index and time, the live simulator, the controller's
+output); this is how the live viewer, the video writer and the progress bar watch a run
+(``usm_qp.reports``). A callback returning True ends the run cleanly at that tick: the
+log holds the ticks so far and :attr:`RunLog.stopped_by` names the callback. The time
+spent in callbacks is measured (:attr:`RunLog.callback_s`) and left out of
+:attr:`RunLog.wall_s`, so the real-time factor and the controller timings never count a
+viewer or a video. Without callbacks the loop does nothing extra.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from usm_qp.control.controllers import TIMING_PARTS
-from usm_qp.errors import DivergenceError
+from usm_qp.control.allocation import SATURATION_TOL
+from usm_qp.control.controllers import TIMING_PARTS, ControlOutput
+from usm_qp.errors import DivergenceError, SimulationError
 from usm_qp.simulation.faults import FaultSchedule, ThrusterFault
 from usm_qp.simulation.simulator import Simulator
+
+STOPPED_BY_CONTROLLER = "controller"  # RunLog.stopped_by when the controller was done
+
+
+@dataclass(frozen=True)
+class Tick:
+    """One control tick as an on-tick callback sees it, right after the tick's step.
+
+    ``sim`` is live (its MuJoCo ``model`` / ``data`` hold the state at time ``t``): read
+    it, never step or modify it. ``output`` is what the controller commanded for the
+    step that just ended (thesis fig. 3.1: thrust u and joint references).
+    """
+
+    index: int  # tick number, 0 for the first
+    t: float  # simulated time after this tick's step [s]
+    sim: Simulator
+    output: ControlOutput
+    controller: object
+
+
+OnTick = Callable[[Tick], bool | None]
 
 
 @dataclass
 class RunLog:
-    """Time series of a run, one row per control tick (SI units, Pinocchio conventions)."""
+    """Time series of a run, one row per control tick (SI units, Pinocchio conventions).
+
+    Row k holds the state at the start of tick k (time ``t[k]``) and what was commanded
+    from it. ``stopped_by`` is None when the run covered its whole duration, else what
+    ended it early: ``"controller"`` (goal or path end reached) or the name of the
+    on-tick callback that returned True. ``callback_s`` [s] is the time spent in on-tick
+    callbacks, not part of ``wall_s``.
+    """
 
     t: np.ndarray  # (k,) [s]
     q: np.ndarray  # (k, nq) configuration, quaternion x y z w
@@ -38,12 +77,36 @@ class RunLog:
     saturated: np.ndarray  # (k,) bool
     timing: np.ndarray  # (k, 4) seconds per part, TIMING_PARTS order
     contacts: np.ndarray  # (k,) MuJoCo contacts at the end of the tick (robot-obstacle)
-    wall_s: float  # wall time of the whole loop [s]
-    u_max: np.ndarray  # (m,) thrust limits [N]
+    wall_s: float  # wall time of the loop without the on-tick callbacks [s]
+    thrust_lower: np.ndarray  # (m,) lower thrust limit per thruster [N]
+    thrust_upper: np.ndarray  # (m,) upper thrust limit per thruster [N]
+    stopped_by: str | None = None  # None: the whole duration ran
+    callback_s: float = 0.0  # time spent in on-tick callbacks [s]
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Every series as a named array (for NPZ/CSV)."""
-        return {k: np.asarray(v) for k, v in vars(self).items()}
+        """Every numeric series as a named array (for NPZ/CSV); ``stopped_by`` is text
+        and not among them."""
+        return {k: np.asarray(v) for k, v in vars(self).items() if k != "stopped_by"}
+
+
+def callback_name(callback: OnTick) -> str:
+    """How :attr:`RunLog.stopped_by` names a callback: its ``name`` attribute, else its
+    qualified name, else its class's."""
+    name = getattr(callback, "name", None)
+    if isinstance(name, str) and name:
+        return name
+    return getattr(callback, "__qualname__", type(callback).__name__)
+
+
+def _callbacks(on_tick: OnTick | Sequence[OnTick]) -> tuple[OnTick, ...]:
+    callbacks = (on_tick,) if callable(on_tick) else on_tick
+    if isinstance(callbacks, str | bytes) or not isinstance(callbacks, Sequence):
+        raise SimulationError(f"run: on_tick must be a callable or a sequence of callables, "
+                              f"got {type(on_tick).__name__}")
+    for i, f in enumerate(callbacks):
+        if not callable(f):
+            raise SimulationError(f"run: on_tick[{i}] is not callable ({type(f).__name__})")
+    return tuple(callbacks)
 
 
 def _diverged(sim: Simulator) -> str | None:
@@ -63,14 +126,35 @@ def _check_command(out, t: float) -> None:
                               f"non-finite thrust (tau_c = {out.tau_c})")
 
 
+def _allocation_row(sim: Simulator, alloc) -> tuple[float, bool]:
+    """The tick's wrench error (NaN without allocation) and whether a thruster saturated."""
+    if alloc is not None:
+        return alloc.error, alloc.saturated
+    return np.nan, bool(((sim.thrust <= sim.thrust_lower + SATURATION_TOL)
+                         | (sim.thrust >= sim.thrust_upper - SATURATION_TOL)).any())
+
+
+def _notify(callbacks: tuple[OnTick, ...], tick: Tick) -> tuple[str | None, float]:
+    """Call every callback with ``tick``: the name of the first that asked to stop (or
+    None) and the seconds they took."""
+    began = time.perf_counter()
+    stop = [f for f in callbacks if f(tick)]
+    return (callback_name(stop[0]) if stop else None), time.perf_counter() - began
+
+
 def run(sim: Simulator, controller, duration: float, control_dt: float,
-        faults: tuple[ThrusterFault, ...] = ()) -> RunLog:
+        faults: tuple[ThrusterFault, ...] = (),
+        on_tick: OnTick | Sequence[OnTick] = ()) -> RunLog:
     """Run the closed loop for ``duration`` [s] with control period ``control_dt`` [s].
 
     The run ends early once the controller sets a true ``done`` attribute (its goal or
-    the end of its path reached); the log then holds the ticks up to that one.
-    ``faults`` break thrusters when their time comes (simulator and allocator).
+    the end of its path reached), or an ``on_tick`` callback returns True; the log then
+    holds the ticks up to that one (:attr:`RunLog.stopped_by` says which). ``faults``
+    break thrusters when their time comes (simulator and allocator). ``on_tick``: a
+    callable or a sequence of callables ``f(tick: Tick) -> bool | None``, each called
+    after every tick's step (all of them, even on the tick one asks to stop).
     """
+    callbacks = _callbacks(on_tick)
     schedule = FaultSchedule(faults)
     n = int(round(duration / control_dt))
     m, nq, nv = sim.n_thrusters, sim.robot.nq, sim.robot.nv
@@ -81,6 +165,7 @@ def run(sim: Simulator, controller, duration: float, control_dt: float,
     contacts = np.zeros(n, dtype=int)
     lower, upper = sim.robot.joint_lower, sim.robot.joint_upper
     joint_ref = sim.q[7:]
+    stopped_by, callback_s = None, 0.0
     start = time.perf_counter()
     for k in range(n):
         q, zeta = sim.state()
@@ -103,15 +188,18 @@ def run(sim: Simulator, controller, duration: float, control_dt: float,
         log["V_r"][k], log["tau_c"][k] = out.V_r, out.tau_c
         log["thrust_cmd"][k], log["thrust"][k] = out.thrust, sim.thrust
         log["timing"][k] = [out.timing[p] for p in TIMING_PARTS]
-        alloc = out.allocation
-        if alloc is None:
-            sat[k] = (np.abs(sim.thrust) >= sim.u_max - 1e-6).any()
-        else:
-            err[k], sat[k] = alloc.error, alloc.saturated
-        if getattr(controller, "done", False):  # e.g. the goal or the path's end reached
+        err[k], sat[k] = _allocation_row(sim, out.allocation)
+        if callbacks:  # watchers (viewer, video, progress): timed apart from the loop
+            stopped_by, spent = _notify(callbacks, Tick(k, sim.time, sim, out, controller))
+            callback_s += spent
+        if stopped_by is None and getattr(controller, "done", False):  # goal or path end
+            stopped_by = STOPPED_BY_CONTROLLER
+        if stopped_by is not None:
             n = k + 1
             break
-    wall = time.perf_counter() - start
+    wall = time.perf_counter() - start - callback_s
     log = {key: value[:n] for key, value in log.items()}
     return RunLog(t=t_log[:n], wrench_error=err[:n], saturated=sat[:n], contacts=contacts[:n],
-                  wall_s=wall, u_max=sim.u_max.copy(), **log)
+                  wall_s=wall, thrust_lower=sim.thrust_lower.copy(),
+                  thrust_upper=sim.thrust_upper.copy(), stopped_by=stopped_by,
+                  callback_s=callback_s, **log)

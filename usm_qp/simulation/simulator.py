@@ -1,4 +1,9 @@
-"""The MuJoCo USM with hydrodynamics, thrusters and joint servos (SPEC section 3).
+"""The MuJoCo USM with hydrodynamics, thrusters and joint servos (docs/simulation.md).
+
+The model is the robot file, or a scene with it (:mod:`usm_qp.simulation.scene_model`:
+a scene that includes the same robot, or an obstacle-only scene the robot is attached
+to). Thrusters and servos are the robot's actuators in any order (``robot.layout``);
+thrust commands are clipped to each thruster's limits (``robot.thrust_limits``).
 
 **Added mass in MuJoCo.** MuJoCo never applies the added-mass acceleration term, and an
 explicit force -M_A a from the previous step's acceleration is unstable whenever the added
@@ -11,12 +16,13 @@ added mass goes into the MuJoCo bodies, where the integrator treats it implicitl
   exact, roll 0); the inertia about the joints follows by the parallel-axis rule, as it
   does for added mass at the module centre;
 * the weight of m_c, which is not real, is cancelled by an upward force m_c g at each CM
-  (buoyancy still equals the dry weight: the modules stay neutral);
-* MuJoCo's scalar body mass makes surge m + m_c instead of m + 0.1 m; the excess
-  c = m_c - 0.1 m is removed by the explicit force c (a . x) x with the last step's
-  acceleration a. This iteration converges (its factor c / (m + m_c) < 1, about 0.6 for the
-  centre module and 0.2 for the short joint modules), so surge sees its added mass after a
-  lag of a few steps.
+  (buoyancy rho V g is applied as the model's volumes give it: a robot that is not
+  neutrally buoyant is simulated so, with a warning);
+* MuJoCo's scalar body mass makes surge m + m_c instead of m + k rho V (the axial added
+  mass, ``axial_added_mass`` k = 0.1); the excess c = m_c - k rho V is removed by the
+  explicit force c (a . x) x with the last step's acceleration a. This iteration
+  converges (its factor c / (m + m_c) < 1, about 0.6 for the centre module and 0.2 for
+  the short joint modules), so surge sees its added mass after a lag of a few steps.
 
 The controller's M11 uses the same table (:mod:`usm_qp.control.added_mass`); a test checks
 that the simulator's effective inertia equals Pinocchio's CRBA plus that added mass.
@@ -24,13 +30,15 @@ that the simulator's effective inertia equals Pinocchio's CRBA plus that added m
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
+from usm_qp.checks import as_float, as_int
 from usm_qp.control.added_mass import added_mass_table
-from usm_qp.errors import ConfigError, ModelError
+from usm_qp.errors import ModelError, SimulationError
 from usm_qp.kinematics import Robot
 from usm_qp.kinematics.mujoco_convert import (
     check_joint_order,
@@ -40,6 +48,7 @@ from usm_qp.kinematics.mujoco_convert import (
     zeta_from_qvel,
 )
 from usm_qp.simulation.hydrodynamics import HydroModel, HydroParams, cross
+from usm_qp.simulation.scene_model import simulation_model
 
 Current = Callable[[float], np.ndarray]  # water velocity [m/s], world frame, at time t [s]
 
@@ -57,32 +66,63 @@ def table_current(times, velocities) -> Current:
     return lambda t: np.array([np.interp(t, times, velocities[:, k]) for k in range(3)])
 
 
+class BuoyancyWarning(UserWarning):
+    """The robot's displaced water differs from its mass: it will rise or sink."""
+
+
+def _add_transverse_inertia(model: mujoco.MjModel, body: int, inertia: float) -> None:
+    """Add diag(0, I, I) in the body's axes (x: the module axis) to a body's inertia.
+
+    When the module axis is a principal axis (as for a cylinder given its own
+    ``diaginertia``), I goes onto the two other principal moments, exactly; otherwise the
+    sum is diagonalised again (new principal moments and ``body_iquat``).
+    """
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, model.body_iquat[body])
+    R = R.reshape(3, 3)  # body from principal axes
+    axis = R.T[:, 0]  # the module axis in principal axes
+    k = int(np.argmax(np.abs(axis)))
+    if abs(abs(axis[k]) - 1.0) <= 1e-12:
+        model.body_inertia[body, [i for i in range(3) if i != k]] += inertia
+        return
+    tensor = R @ np.diag(model.body_inertia[body]) @ R.T + np.diag([0.0, inertia, inertia])
+    moments, axes = np.linalg.eigh(tensor)
+    if np.linalg.det(axes) < 0.0:
+        axes[:, 2] *= -1.0
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, axes.ravel())
+    model.body_inertia[body] = moments
+    model.body_iquat[body] = quat
+
+
 class Simulator:
     """MuJoCo physics of a USM plus :class:`HydroModel`, stepped in control periods.
 
-    ``model_path`` is the MJCF MuJoCo loads: a scene that includes the robot (obstacles
-    make contacts) or, by default, the robot's own file. ``physics_dt`` [s] is MuJoCo's
-    step; hydrodynamic forces are recomputed every
+    ``model_path`` is a scene MJCF (obstacles make contacts): one that includes this
+    robot, or an obstacle-only one (attached to the robot); by default the robot's own
+    file. ``physics_dt`` [s] is MuJoCo's step; hydrodynamic forces are recomputed every
     ``hydro_substeps`` physics steps and held in between; ``thruster_tau`` [s] is the
-    first-order lag of the thrusters (0: none). Thrust commands are clipped to the
-    actuators' ctrlrange. :meth:`fail_thruster` breaks a thruster (no force, or stuck at
-    its present thrust) until the next :meth:`reset`.
+    first-order lag of the thrusters (0: none). Thrust commands are clipped to each
+    thruster's limits (``thrust_lower``, ``thrust_upper`` [N]). :meth:`fail_thruster`
+    breaks a thruster (no force, or stuck at its present thrust) until the next
+    :meth:`reset`.
     """
 
     def __init__(self, robot: Robot, hydro: HydroParams | None = None, physics_dt: float = 0.002,
                  hydro_substeps: int = 1, thruster_tau: float = 0.0,
                  current: Current | None = None, model_path=None):
-        if physics_dt <= 0.0 or hydro_substeps < 1 or thruster_tau < 0.0:
-            raise ConfigError("simulator: need physics_dt > 0, hydro_substeps >= 1, "
-                              "thruster_tau >= 0")
+        physics_dt = as_float(physics_dt, "Simulator: physics_dt [s]", gt=0.0,
+                              error=SimulationError)
+        hydro_substeps = as_int(hydro_substeps, "Simulator: hydro_substeps", ge=1,
+                                error=SimulationError)
+        thruster_tau = as_float(thruster_tau, "Simulator: thruster_tau [s]", ge=0.0,
+                                error=SimulationError)
+        if hydro is not None and not isinstance(hydro, HydroParams):
+            raise SimulationError(f"Simulator: hydro must be HydroParams, got {hydro!r}")
         self.robot = robot
         self.hydro_params = hydro or HydroParams()
-        # a scene MJCF (obstacles that <include> the robot) or the robot alone
         self.model_path = robot.path if model_path is None else model_path
-        try:
-            self.model = mujoco.MjModel.from_xml_path(str(self.model_path))
-        except ValueError as e:
-            raise ModelError(f"{self.model_path}: MuJoCo cannot load it ({e})") from e
+        self.model = simulation_model(robot, model_path)
         check_joint_order(self.model, robot.joint_names)
         self.model.opt.timestep = physics_dt
         self.data = mujoco.MjData(self.model)
@@ -90,51 +130,59 @@ class Simulator:
         self.thruster_tau = thruster_tau
         self.current = current or constant_current()
         self.n_thrusters = robot.n_thrusters
-        self.u_max = self.model.actuator_ctrlrange[: self.n_thrusters, 1].copy()
+        self.thrust_lower, self.thrust_upper = robot.thrust_limits  # [N]
         self.thrust = np.zeros(self.n_thrusters)  # actual (lagged) thrust [N]
         self.failed: dict[int, float] = {}  # failed thruster (0-based) -> its thrust [N]
         self._failed_idx, self._failed_val = np.zeros(0, dtype=int), np.zeros(0)
         self._dt = physics_dt
         chunk = hydro_substeps * physics_dt
         self._alpha = 1.0 if thruster_tau == 0.0 else 1.0 - np.exp(-chunk / thruster_tau)
-        self._ctrl_thrust = self.data.ctrl[: self.n_thrusters]
-        self._ctrl_joints = self.data.ctrl[self.n_thrusters:]
-        actuators = [self.model.actuator(i).name for i in range(self.model.nu)]
-        if actuators[: self.n_thrusters] != robot.thruster_names:
-            raise ModelError(f"{robot.path}: the first actuators must be the thrusters "
-                             f"{', '.join(robot.thruster_names)}, in order; got {actuators}")
-        # servo actuator a drives the joint at q[7 + order[a]] (actuators are numbered by
-        # joint name, q by depth-first tree order)
-        servo_joints = self.model.actuator_trnid[self.n_thrusters:, 0]
-        self._servo_order = self.model.jnt_qposadr[servo_joints] - 7
+        ids = robot.layout.thrusters.actuator_ids
+        contiguous = np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids)))
+        self._thrust_ctrl = slice(ids[0], ids[0] + len(ids)) if contiguous else ids
+        # the servo of the joint at q[7 + i], in robot.joint_names (tree) order
+        self._servo_ctrl = np.array([robot.layout.servo_ids[j] for j in robot.joint_names],
+                                    dtype=int)
         self._setup_bodies()
 
     def _setup_bodies(self) -> None:
         """Put the added mass into the MuJoCo bodies and build the hydrodynamic model."""
-        ids = {m.name: self.model.body(m.name).id for m in self.robot.modules}
+        ids = {m.name: self.model.body(m.body).id for m in self.robot.modules}
         modules = sorted(self.robot.modules, key=lambda m: ids[m.name])  # MuJoCo body order
-        table = added_mass_table(modules, self.hydro_params.rho)
+        table = added_mass_table(modules, self.hydro_params)
         body_ids = np.array([ids[m.name] for m in modules])
         for bid, diag in zip(body_ids, table, strict=True):
             self.model.body_mass[bid] += diag[1]
-            self.model.body_inertia[bid, 1:] += diag[4:]
+            _add_transverse_inertia(self.model, bid, diag[4])
         mujoco.mj_setConst(self.model, self.data)
         if not np.array_equal(body_ids, np.arange(body_ids[0], body_ids[0] + len(body_ids))):
-            raise ModelError(f"{self.robot.path}: the module bodies must be consecutive")
+            raise ModelError(f"{self.model_path}: the robot's bodies must be consecutive in "
+                             "the model (nothing between them)")
         self.body_ids = slice(body_ids[0], body_ids[-1] + 1)  # slices give views into MjData
         order = [m.index for m in modules]
+        volumes = np.array([m.volume for m in modules])
+        self._check_buoyancy(volumes)
         self.hydro = HydroModel(
             self.hydro_params, [m.length for m in modules], [m.radius for m in modules],
-            [m.mass for m in modules], front=order.index(max(order)), tail=order.index(min(order)),
+            volumes, front=order.index(max(order)), tail=order.index(min(order)),
             extra_mass=table[:, 1], surge_correction=table[:, 1] - table[:, 0],
         )
         root = self.model.body_rootid[body_ids[0]]
         d, sl = self.data, self.body_ids
         # views into MjData (its buffers never move), read after mj_step1
-        self._views = (d.cvel[sl], d.xipos[sl], d.ximat[sl], d.subtree_com[root])
+        self._views = (d.cvel[sl], d.xipos[sl], d.xmat[sl], d.subtree_com[root])
         self._xfrc = d.xfrc_applied[sl]
         self._v_prev = np.zeros((len(modules), 3))
         self._acc = np.zeros((len(modules), 3))
+
+    def _check_buoyancy(self, volumes: np.ndarray) -> None:
+        p = self.hydro_params
+        displaced, mass = p.rho * float(volumes.sum()), self.robot.total_mass
+        if abs(displaced - mass) > 1e-6 * mass:
+            warnings.warn(f"{self.robot.path.name}: not neutrally buoyant: it displaces "
+                          f"{displaced:.3f} kg of water and weighs {mass:.3f} kg (net "
+                          f"{(displaced - mass) * p.gravity:+.2f} N upwards)", BuoyancyWarning,
+                          stacklevel=3)
 
     # -- state -----------------------------------------------------------------------
     @property
@@ -149,7 +197,7 @@ class Simulator:
         self.data.qpos[:] = qpos_from_q(q)
         if zeta is not None:
             self.data.qvel[:] = qvel_from_zeta(q, zeta)
-        self._ctrl_joints[:] = q[7:][self._servo_order]
+        self.data.ctrl[self._servo_ctrl] = q[7:]
         self.thrust[:] = 0.0
         self.failed.clear()
         self._failed_idx, self._failed_val = np.zeros(0, dtype=int), np.zeros(0)
@@ -191,14 +239,15 @@ class Simulator:
         ctrl stays at the present (lagged) thrust, whatever is commanded.
         """
         if mode not in ("zero", "stuck"):
-            raise ConfigError(f"thruster failure mode must be zero or stuck, not {mode!r}")
-        if not 0 <= index < self.n_thrusters:
-            raise ConfigError(f"no thruster {index} (0-based) of {self.n_thrusters}")
+            raise SimulationError(f"thruster failure mode must be zero or stuck, not {mode!r}")
+        index = as_int(index, "fail_thruster: index (0-based)", ge=0, lt=self.n_thrusters,
+                       error=SimulationError)
         value = float(self.thrust[index]) if mode == "stuck" else 0.0
         self.failed[int(index)] = value
         self._failed_idx = np.array(sorted(self.failed), dtype=int)
         self._failed_val = np.array([self.failed[j] for j in self._failed_idx])
-        self.thrust[index] = self._ctrl_thrust[index] = value
+        self.thrust[index] = value
+        self.data.ctrl[self.robot.layout.thrusters.actuator_ids[index]] = value
         return value
 
     # -- stepping ------------------------------------------------------------------------
@@ -219,22 +268,23 @@ class Simulator:
     def step(self, duration: float, thrust_cmd: np.ndarray, joint_ref: np.ndarray | None = None):
         """Advance by ``duration`` [s] holding a thrust command [N] and joint references [rad].
 
-        Every ``hydro_substeps`` physics steps: the thrust moves towards the (clipped)
-        command by the exact first-order-lag factor, mj_step1 computes the present
-        kinematics, the hydrodynamic wrenches are applied, and mj_step2 integrates.
+        Every ``hydro_substeps`` physics steps: the thrust moves towards the command
+        (clipped to each thruster's limits) by the exact first-order-lag factor, mj_step1
+        computes the present kinematics, the hydrodynamic wrenches are applied, and
+        mj_step2 integrates.
         """
         m, d, dt = self.model, self.data, self._dt
         n_total = max(1, round(duration / dt))
-        cmd = np.clip(thrust_cmd, -self.u_max, self.u_max)
+        cmd = np.clip(thrust_cmd, self.thrust_lower, self.thrust_upper)
         if self.failed:  # broken actuators: held at 0 or at their stuck thrust
             cmd[self._failed_idx] = self._failed_val
         if joint_ref is not None:
-            self._ctrl_joints[:] = np.asarray(joint_ref)[self._servo_order]
+            d.ctrl[self._servo_ctrl] = joint_ref
         done = 0
         while done < n_total:
             n = min(self.hydro_substeps, n_total - done)
             self.thrust += self._alpha * (cmd - self.thrust)
-            self._ctrl_thrust[:] = self.thrust
+            d.ctrl[self._thrust_ctrl] = self.thrust
             mujoco.mj_step1(m, d)  # kinematics and velocities of the present state
             self.apply_hydrodynamics(self._elapsed)
             mujoco.mj_step2(m, d)

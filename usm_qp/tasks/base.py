@@ -7,10 +7,10 @@ A task contributes, at one tick, rows ``lower <= J zeta <= upper`` (:class:`Task
 * set-based: ``sigma_min <= sigma <= sigma_max`` as the velocity damper
   ``K (sigma_min - sigma) <= J zeta <= K (sigma_max - sigma)``.
 
-A new task subclasses :class:`Task` and implements :meth:`Task.rows` (or, for a task
-variable with a feedback law, :class:`FeedbackTask`'s ``value`` and ``jacobian``); it never
-touches a resolution. A :class:`TaskRows` may have zero rows (``J`` of shape ``(0, nv)``):
-that is how a task says "inactive this tick".
+A new task subclasses :class:`FeedbackTask` and gives ``value`` (sigma) and ``jacobian``
+(J), or subclasses :class:`Task` and gives :meth:`Task.rows`; it never touches a
+resolution (docs/architecture.md, "Add a task"). A :class:`TaskRows` may have zero rows
+(``J`` of shape ``(0, nv)``): that is how a task says "inactive this tick".
 
 How the resolutions read the rows (the contract with every task, collision avoidance
 included):
@@ -38,18 +38,21 @@ included):
   ``-n^T J zeta <= xi (d - d_s) / (d_i - d_s)``); under SRMTP those follow the rule above.
 
 Tasks read kinematics from the shared :class:`~usm_qp.kinematics.KinematicState` of the
-tick and never recompute forward kinematics.
+tick and never recompute forward kinematics. ``rows(state)`` always takes the state; the
+raw linear tasks ignore it (a stack of only those is evaluated with ``state=None``).
 """
 
 from __future__ import annotations
 
+import numbers
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
 
+from usm_qp.checks import as_int, as_name, as_nonnegative_vector, as_vector
 from usm_qp.errors import TaskError
+from usm_qp.kinematics import Robot
 
 
 class TaskKind(StrEnum):
@@ -60,54 +63,44 @@ class TaskKind(StrEnum):
     SET = "set"
 
 
-@dataclass(frozen=True)
 class TaskRows:
-    """A task's linear rows at one tick: ``lower <= J zeta <= upper`` (thesis eq. 3.2)."""
+    """A task's linear rows at one tick: ``lower <= J zeta <= upper`` (thesis eq. 3.2).
 
-    name: str
-    J: np.ndarray  # (m, nv)
-    lower: np.ndarray  # (m,), -inf where unbounded below
-    upper: np.ndarray  # (m,), +inf where unbounded above
-    kind: TaskKind
-    info: dict = field(default_factory=dict)  # task-specific diagnostics (e.g. distances)
+    ``J`` is (m, nv), ``lower`` and ``upper`` (m,) (-inf / +inf where unbounded), ``kind``
+    a TaskKind and ``info`` task-specific diagnostics (e.g. distances). The constructor
+    turns anything that is not an array into a float array and checks the shapes (a
+    TaskError naming the task); the values (a finite J, no NaN bound, lower <= upper,
+    finite equality targets) are checked once per tick for every task of a stack
+    together, by :meth:`usm_qp.stack.Stack.evaluate`. Read-only by contract: a resolution
+    never writes into the arrays.
+    """
 
-    def __post_init__(self) -> None:
-        J = np.atleast_2d(np.asarray(self.J, dtype=float))
-        lower = np.atleast_1d(np.asarray(self.lower, dtype=float))
-        upper = np.atleast_1d(np.asarray(self.upper, dtype=float))
-        if lower.shape != (J.shape[0],) or upper.shape != (J.shape[0],):
-            raise TaskError(
-                f"task {self.name!r}: J has {J.shape[0]} rows but bounds have shapes "
-                f"{lower.shape} and {upper.shape}"
-            )
-        if not np.all(np.isfinite(J)):
-            raise TaskError(f"task {self.name!r}: Jacobian contains NaN or inf")
-        if np.any(np.isnan(lower)) or np.any(np.isnan(upper)):
-            raise TaskError(f"task {self.name!r}: bounds contain NaN")
-        if np.any(lower > upper):
-            raise TaskError(f"task {self.name!r}: a lower bound exceeds its upper bound")
-        if self.kind is TaskKind.EQUALITY and not np.all(np.isfinite(lower)):
-            raise TaskError(f"task {self.name!r}: desired rate contains inf")
-        object.__setattr__(self, "J", J)
-        object.__setattr__(self, "lower", lower)
-        object.__setattr__(self, "upper", upper)
+    __slots__ = ("name", "J", "lower", "upper", "kind", "info")
 
-    @classmethod
-    def trusted(cls, name: str, J: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                kind: TaskKind, info: dict | None = None) -> TaskRows:
-        """Rows without the constructor's checks, for a task's hot path.
+    def __init__(self, name: str, J: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 kind: TaskKind, info: dict | None = None):
+        if type(J) is not np.ndarray or type(lower) is not np.ndarray \
+                or type(upper) is not np.ndarray:
+            J, lower, upper = _as_arrays(name, J, lower, upper)
+        if J.ndim != 2 or lower.ndim != 1 or upper.ndim != 1 or len(lower) != len(J) \
+                or len(upper) != len(J):
+            raise TaskError(f"task {name!r}: J has shape {J.shape} but bounds have shapes "
+                            f"{lower.shape} and {upper.shape} (expected (m, nv), (m,), (m,))")
+        if type(kind) is not TaskKind or type(name) is not str or \
+                (info is not None and type(info) is not dict):
+            raise TaskError(f"task rows {name!r}: need a str name, a TaskKind and a dict "
+                            f"(or None) of info, got {type(name).__name__}, {kind!r} and "
+                            f"{type(info).__name__}")
+        self.name, self.J, self.lower, self.upper, self.kind = name, J, lower, upper, kind
+        self.info = {} if info is None else info
 
-        The caller guarantees float arrays of shapes (m, nv), (m,), (m,), a finite J and
-        no NaN bound (e.g. a Jacobian from Pinocchio and targets checked when set).
-        """
-        rows = object.__new__(cls)
-        rows.__dict__.update(name=name, J=J, lower=lower, upper=upper, kind=kind,
-                             info={} if info is None else info)  # frozen: bypass __setattr__
-        return rows
+    def __repr__(self) -> str:
+        return f"TaskRows({self.name!r}, {self.kind}, {self.dim} x {self.nv})"
 
     @classmethod
     def empty(cls, name: str, nv: int, kind: TaskKind, info: dict | None = None) -> TaskRows:
         """Zero rows (``J`` of shape ``(0, nv)``): an inactive task this tick."""
+        nv = as_int(nv, f"task {name!r}: nv", ge=1, error=TaskError)
         return cls(name, np.zeros((0, nv)), np.zeros(0), np.zeros(0), kind, dict(info or {}))
 
     @property
@@ -126,79 +119,112 @@ class TaskRows:
         return self.lower
 
 
+def _as_arrays(name: str, *values) -> tuple[np.ndarray, ...]:
+    """The rows as float arrays, or a TaskError naming the task."""
+    try:
+        return tuple(np.asarray(v, dtype=float) for v in values)
+    except (TypeError, ValueError) as e:
+        raise TaskError(f"task {name!r}: rows are not numeric ({e})") from None
+
+
 class Task(ABC):
     """A control task: name, kind, and its rows at the current kinematic state.
 
-    Subclasses call ``super().__init__(name, kind)``, which validates both.
+    Subclasses call ``super().__init__(name, kind)``, which validates both, and implement
+    :meth:`rows`.
     """
 
     name: str
     kind: TaskKind
+    needs_state: bool = True  # False: rows() ignores the state (raw linear rows)
 
     def __init__(self, name: str, kind: TaskKind):
-        if not isinstance(name, str) or not name:
-            raise TaskError(f"task name must be a non-empty string, got {name!r}")
+        self.name = as_name(name, "task name", error=TaskError)
         if not isinstance(kind, TaskKind):
             raise TaskError(f"task {name!r}: kind must be a TaskKind, got {kind!r}")
-        self.name = name
         self.kind = kind
 
     @abstractmethod
-    def rows(self, state=None) -> TaskRows:
+    def rows(self, state) -> TaskRows:
         """The task's rows ``lower <= J zeta <= upper`` at ``state`` (a KinematicState)."""
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"
 
 
-def check_gain(name: str, gain, dim: int) -> np.ndarray:
-    """Validate a task gain (scalar or per-row) at construction time; returns a (dim,) array."""
-    K = np.broadcast_to(np.asarray(gain, dtype=float), (dim,)).copy() if np.ndim(gain) == 0 \
-        else np.asarray(gain, dtype=float)
-    if K.shape != (dim,):
-        raise TaskError(f"task {name!r}: gain has shape {K.shape}, expected scalar or ({dim},)")
-    if not np.all(np.isfinite(K)) or np.any(K < 0):
-        raise TaskError(f"task {name!r}: gain must be finite and non-negative, got {gain!r}")
+def check_robot(name: str, robot) -> Robot:
+    """``robot`` if it is a :class:`~usm_qp.kinematics.Robot`, else a TaskError."""
+    if not isinstance(robot, Robot):
+        raise TaskError(f"task {name!r}: robot must be a usm_qp.Robot, got "
+                        f"{type(robot).__name__}")
+    return robot
+
+
+def check_gain(name: str, gain, dim: int, positive: bool = False) -> np.ndarray:
+    """A task gain K (scalar or one per row) as a (dim,) array, finite and >= 0 (> 0 when
+    ``positive``, as a set-based task needs); a TaskError naming the task otherwise."""
+    K = as_nonnegative_vector(gain, f"task {name!r}: gain", dim, error=TaskError)
+    if positive and np.any(K <= 0):
+        raise TaskError(f"task {name!r}: a set-based task needs a positive gain, got {gain!r}")
     return K
 
 
-def require_state(name: str, state):
-    """Return ``state`` or raise a TaskError naming a task that needs kinematics."""
-    if state is None:
-        raise TaskError(f"task {name!r} needs a KinematicState (call rows(robot.state(q)))")
-    return state
+def is_scalar(value) -> bool:
+    """A real number (not a bool): a vector of one entry, or one value for every row."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
 
 
 def check_vector(name: str, what: str, value, dim: int | None = None) -> np.ndarray:
-    """A finite float vector (of length ``dim`` if given), else a TaskError naming the task."""
-    try:
-        v = np.array(value, dtype=float).reshape(-1) if np.ndim(value) <= 1 else None
-    except (TypeError, ValueError) as e:
-        raise TaskError(f"task {name!r}: {what} is not numeric ({e})") from e
-    if v is None:
-        raise TaskError(f"task {name!r}: {what} must be a vector, got shape {np.shape(value)}")
+    """A finite float vector (of length ``dim`` if given; a scalar is one entry), else a
+    TaskError naming the task and the argument."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1 \
+            and (dim is None or len(value) == dim) and np.isfinite(value).all():
+        return value.copy()  # the common case, without as_vector's conversions
+    if is_scalar(value):
+        value = [value]
+    v = as_vector(value, f"task {name!r}: {what}", error=TaskError)
     if dim is not None and v.shape != (dim,):
         raise TaskError(f"task {name!r}: {what} has shape {v.shape}, expected ({dim},)")
-    if not np.all(np.isfinite(v)):
-        raise TaskError(f"task {name!r}: {what} contains NaN or inf")
     return v
 
 
 class FeedbackTask(Task):
     """A task variable sigma with CLIK feedback (thesis eq. 3.2 and 3.4).
 
-    Subclasses give ``value(state)`` (sigma) and ``jacobian(state)`` (J_T, sigma_dot =
-    J_T zeta); this class turns them into rows. EQUALITY: ``J zeta = sigma_dot_d +
-    K (sigma_d - sigma)``. SET (``sigma_min <= sigma <= sigma_max``): the velocity damper
-    ``K (sigma_min - sigma) <= J zeta <= K (sigma_max - sigma)``.
+    Subclasses call ``super().__init__(name, dim, gain=..., ...)`` and give
+    ``value(state)`` (sigma) and ``jacobian(state)`` (J_T, sigma_dot = J_T zeta); this
+    class turns them into rows. EQUALITY: ``J zeta = sigma_dot_d + K (sigma_d - sigma)``
+    with ``desired`` sigma_d and ``rate`` sigma_dot_d. SET (``lower <= sigma <= upper``,
+    either side may be inf): the velocity damper ``K (lower - sigma) <= J zeta <=
+    K (upper - sigma)``, with a positive gain.
     """
 
-    kind = TaskKind.EQUALITY
-    desired: np.ndarray  # sigma_d (equality)
-    rate: np.ndarray  # sigma_dot_d (equality feed-forward)
-    gain: np.ndarray  # K, one entry per row
-    lower_bound: np.ndarray  # sigma_min (set)
-    upper_bound: np.ndarray  # sigma_max (set)
+    def __init__(self, name: str, dim: int, *, gain=1.0, kind: TaskKind = TaskKind.EQUALITY,
+                 desired=None, rate=None, lower=None, upper=None):
+        super().__init__(name, kind)
+        self.dim = as_int(dim, f"task {name!r}: dimension", ge=1, error=TaskError)
+        if kind is TaskKind.INEQUALITY:
+            raise TaskError(f"task {name!r}: a feedback task is EQUALITY or SET (one-sided "
+                            "bounds are a SET with an infinite side)")
+        self.gain = check_gain(name, gain, self.dim, positive=kind is TaskKind.SET)
+        zeros = np.zeros(self.dim)
+        self.desired = zeros if desired is None else check_vector(name, "desired value",
+                                                                  desired, self.dim)
+        self.rate = zeros.copy() if rate is None else check_vector(name, "rate", rate,
+                                                                   self.dim)
+        if kind is TaskKind.SET:
+            self.set_bounds(-np.inf if lower is None else lower,
+                            np.inf if upper is None else upper)
+
+    def set_bounds(self, lower, upper) -> None:
+        """New set bounds sigma_min, sigma_max (scalars or one per row; inf = no bound)."""
+        lo, hi = (as_vector(np.full(self.dim, float(v)) if is_scalar(v) else v,
+                            f"task {self.name!r}: {what}", self.dim, error=TaskError,
+                            allow_inf=True)
+                  for v, what in ((lower, "lower bound"), (upper, "upper bound")))
+        if np.any(lo > hi):
+            raise TaskError(f"task {self.name!r}: a lower bound exceeds its upper bound")
+        self.lower_bound, self.upper_bound = lo, hi
 
     @abstractmethod
     def value(self, state) -> np.ndarray:
@@ -212,14 +238,13 @@ class FeedbackTask(Task):
         """sigma_d - sigma (equality tasks); subclasses on manifolds override it."""
         return self.desired - self.value(state)
 
-    def rows(self, state=None) -> TaskRows:
+    def rows(self, state) -> TaskRows:
         """The rows of eq. 3.4 (equality) or of the set-based velocity damper."""
-        state = require_state(self.name, state)
         J = self.jacobian(state)
         if self.kind is TaskKind.EQUALITY:
             v = self.rate + self.gain * self.error(state)
-            return TaskRows.trusted(self.name, J, v, v, self.kind)
+            return TaskRows(self.name, J, v, v, self.kind)
         sigma = self.value(state)
         lower = self.gain * (self.lower_bound - sigma)
         upper = self.gain * (self.upper_bound - sigma)
-        return TaskRows.trusted(self.name, J, lower, upper, self.kind)
+        return TaskRows(self.name, J, lower, upper, self.kind)

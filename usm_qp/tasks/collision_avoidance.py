@@ -1,4 +1,4 @@
-"""Collision-avoidance tasks (thesis 4.2.1, eq. 4.16-4.20; SPEC section 6).
+"""Collision-avoidance tasks (thesis 4.2.1, eq. 4.16-4.20; docs/collision.md).
 
 * :class:`CollisionAvoidance` is the thesis' CA task tau_CA,i: the position norm between a
   robot point and the closest obstacle surface point with desired norm R_o (eq. 4.16-4.18),
@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from usm_qp.errors import TaskError
-from usm_qp.tasks.base import Task, TaskKind, TaskRows, check_gain, check_vector, require_state
+from usm_qp.tasks.base import Task, TaskKind, TaskRows, check_gain, check_vector
 from usm_qp.tasks.position_norm import PositionNorm
 
 
@@ -50,13 +50,12 @@ class CollisionAvoidance(Task):
     The rule is idempotent: evaluating rows twice at one state gives one answer.
     """
 
-    kind = TaskKind.EQUALITY
-
     def __init__(self, world, geometry: str = "cap_e", radius: float = 1.0, gain: float = 1.0,
                  goal=None, name: str | None = None):
+        super().__init__(f"collision_avoidance[{geometry}]" if name is None else name,
+                         TaskKind.EQUALITY)
         self.world = world
         self.geometry = geometry
-        self.name = name or f"collision_avoidance[{geometry}]"
         self.radius = _positive(self.name, "radius R_o", radius)
         self.gain = check_gain(self.name, gain, 1)
         self.goal = None if goal is None else check_vector(self.name, "goal", goal, 3)
@@ -80,9 +79,8 @@ class CollisionAvoidance(Task):
             self.active = not clear
         return self.active
 
-    def rows(self, state=None) -> TaskRows:
+    def rows(self, state) -> TaskRows:
         """``n^T J_p zeta = K_CA (R_o - sigma)`` while active, zero rows otherwise."""
-        state = require_state(self.name, state)
         t0 = time.perf_counter()
         dist = self.world.distance(state, self.geometry)
         self.query_s = time.perf_counter() - t0  # [s] the World's query, for timing splits
@@ -97,7 +95,7 @@ class CollisionAvoidance(Task):
         if not math.isfinite(v[0]):  # the World's rows are finite: a gain set to NaN?
             raise TaskError(f"task {self.name!r}: desired rate not finite (gain "
                             f"{self.gain!r}, R_o {self.radius!r})")
-        return TaskRows.trusted(self.name, J, v, v, self.kind, info)
+        return TaskRows(self.name, J, v, v, self.kind, info)
 
 
 class VelocityDamper(Task):
@@ -110,12 +108,10 @@ class VelocityDamper(Task):
     kinematic loop that honours the rows never brings d below d_s (for small steps).
     """
 
-    kind = TaskKind.INEQUALITY
-
     def __init__(self, world, geometries: Sequence[str] | None = None, influence: float = 1.0,
                  safety: float = 0.1, gain: float = 0.5, name: str = "velocity_damper"):
+        super().__init__(name, TaskKind.INEQUALITY)
         self.world = world
-        self.name = name
         self.geometries = None if geometries is None else tuple(geometries)
         self.influence = _positive(name, "influence distance d_i", influence)
         self.safety = _positive(name, "safety distance d_s", safety, allow_zero=True)
@@ -125,9 +121,8 @@ class VelocityDamper(Task):
         self.gain = _positive(name, "gain xi", gain)
         self.query_s = 0.0  # [s] wall time of the last World query
 
-    def rows(self, state=None) -> TaskRows:
+    def rows(self, state) -> TaskRows:
         """``-J_d zeta <= xi (d - d_s) / (d_i - d_s)`` for the pairs closer than d_i."""
-        state = require_state(self.name, state)
         t0 = time.perf_counter()
         D = self.world.distances(state, self.geometries, influence=self.influence)
         self.query_s = time.perf_counter() - t0  # [s] the World's query, for timing splits
@@ -138,7 +133,7 @@ class VelocityDamper(Task):
         if not math.isfinite(b.sum()):  # the World's rows are finite: a gain set to NaN?
             raise TaskError(f"task {self.name!r}: damper bounds not finite (gain "
                             f"{self.gain!r}, d_s {self.safety!r}, d_i {self.influence!r})")
-        return TaskRows.trusted(self.name, -D.J, np.full(len(D), -np.inf), b, self.kind,
+        return TaskRows(self.name, -D.J, np.full(len(D), -np.inf), b, self.kind,
                                 info)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from usm_qp.errors import TaskError
-from usm_qp.tasks.base import FeedbackTask, TaskRows, check_gain, check_vector, require_state
+from usm_qp.tasks.base import FeedbackTask, TaskRows, check_robot, check_vector
 
 
 def _check_rotation(name: str, R) -> np.ndarray:
@@ -40,17 +40,16 @@ def _check_pose(name: str, T) -> pin.SE3:
 
 
 class _FrameTask(FeedbackTask):
+    """A frame's task of ``dim`` rows: the frame (FrameNotFound on a bad name) and CLIK."""
+
     dim = 3
 
     def __init__(self, robot, frame: str, gain, rate, name: str | None):
-        self.robot = robot
+        name = f"{type(self).__name__.lower()}[{frame}]" if name is None else name
+        self.robot = check_robot(name, robot)
         self.frame = frame
         self.frame_index = robot.frame_id(frame)  # FrameNotFound on a bad name
-        self.name = name or f"{type(self).__name__.lower()}[{frame}]"
-        self.gain = check_gain(self.name, gain, self.dim)
-        self.rate = np.zeros(self.dim) if rate is None else check_vector(
-            self.name, "rate", rate, self.dim
-        )
+        super().__init__(name, self.dim, gain=gain, rate=rate)
 
 
 class FramePosition(_FrameTask):
@@ -78,16 +77,15 @@ class FramePosition(_FrameTask):
         """J_pos = J_g,f(1:3) in world axes (eq. 4.12), 3 x nv."""
         return state.frame_jacobian(self.frame_index, "world")[:3].copy()
 
-    def rows(self, state=None) -> TaskRows:
+    def rows(self, state) -> TaskRows:
         """``J_pos zeta = p_dot_d + K (p_d - p)`` (eq. 3.4, 4.12), in one step.
 
         J is a view of the state's cached frame Jacobian (a new array for every state
         update, never Pinocchio's own memory), so the rows keep their values.
         """
-        state = require_state(self.name, state)
         J = state.frame_jacobian(self.frame_index, "world")[:3]
         v = self.rate + self.gain * (self.desired - state.data.oMf[self.frame_index].translation)
-        return TaskRows.trusted(self.name, J, v, v, self.kind)
+        return TaskRows(self.name, J, v, v, self.kind)
 
 
 class FrameOrientation(_FrameTask):

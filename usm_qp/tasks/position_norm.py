@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from usm_qp.errors import TaskError
-from usm_qp.tasks.base import FeedbackTask, TaskKind, check_gain, check_vector
+from usm_qp.tasks.base import FeedbackTask, check_robot, check_vector
 
 _MIN_NORM = 1e-9  # [m] below this the direction (and so J_n) is undefined
 
@@ -22,13 +22,11 @@ class PositionNorm(FeedbackTask):
 
     def __init__(self, robot, frame: str, point, desired: float = 0.0, gain=1.0,
                  rate: float = 0.0, name: str | None = None):
-        self.robot = robot
+        name = f"position_norm[{frame}]" if name is None else name
+        self.robot = check_robot(name, robot)
         self.frame = frame
-        self.frame_index = robot.frame_id(frame)
-        self.name = name or f"position_norm[{frame}]"
-        self.kind = TaskKind.EQUALITY
-        self.gain = check_gain(self.name, gain, 1)
-        self.rate = check_vector(self.name, "rate", rate, 1)
+        self.frame_index = robot.frame_id(frame)  # FrameNotFound on a bad name
+        super().__init__(name, 1, gain=gain, rate=rate)
         self.set_target(point, desired)
 
     def set_target(self, point, desired: float | None = None) -> None:

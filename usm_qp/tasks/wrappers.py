@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from usm_qp.errors import TaskError
 from usm_qp.tasks.base import Task, TaskRows
 
 
@@ -13,16 +14,18 @@ class JointsOnly(Task):
     """
 
     def __init__(self, task: Task, name: str | None = None):
+        if not isinstance(task, Task):
+            raise TaskError(f"JointsOnly: task must be a Task (the one to wrap), got {task!r}")
+        super().__init__(f"{task.name}[joints]" if name is None else name, task.kind)
         self.task = task
-        self.name = name or f"{task.name}[joints]"
-        self.kind = task.kind
+        self.needs_state = task.needs_state
 
-    def rows(self, state=None) -> TaskRows:
+    def rows(self, state) -> TaskRows:
         """The wrapped task's rows with the six base columns set to zero."""
         inner = self.task.rows(state)
         J = inner.J.copy()
         J[:, :6] = 0.0
-        return TaskRows.trusted(self.name, J, inner.lower, inner.upper, inner.kind, inner.info)
+        return TaskRows(self.name, J, inner.lower, inner.upper, inner.kind, inner.info)
 
     def value(self, state):
         """The wrapped task's variable sigma (for tasks that have one)."""

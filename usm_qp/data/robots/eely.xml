@@ -95,4 +95,15 @@
     <position name="servo_7" joint="joint_7" kp="400" kv="20" ctrllimited="true" ctrlrange="-1.134464014 1.134464014"/>
     <position name="servo_8" joint="joint_8" kp="400" kv="20" ctrllimited="true" ctrlrange="-1.134464014 1.134464014"/>
   </actuator>
+  <custom>
+    <numeric name="volume_module_0" data="0.014299999999999998"/>
+    <numeric name="volume_module_1" data="0.006"/>
+    <numeric name="volume_module_2" data="0.012700000000000001"/>
+    <numeric name="volume_module_3" data="0.006"/>
+    <numeric name="volume_module_4" data="0.0098"/>
+    <numeric name="volume_module_5" data="0.006"/>
+    <numeric name="volume_module_6" data="0.012700000000000001"/>
+    <numeric name="volume_module_7" data="0.006"/>
+    <numeric name="volume_module_8" data="0.0078000000000000005"/>
+  </custom>
 </mujoco>

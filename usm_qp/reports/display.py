@@ -1,0 +1,66 @@
+"""Displays and OpenGL back-ends: can a viewer window open here, which back-end renders.
+
+MuJoCo reads ``MUJOCO_GL`` once, when ``mujoco`` is first imported, and uses it only for
+the offscreen :class:`mujoco.Renderer` (``egl``: a headless context on the GPU or in
+Mesa's software rasteriser; ``glfw`` or unset: a hidden GLFW window, which needs a
+display). The passive viewer (``mujoco.viewer``) always opens a GLFW window on the
+display, whatever ``MUJOCO_GL`` says. So the command line picks ``egl`` for headless
+video and leaves the variable as the user set it, or unset, when a viewer is asked for
+(:func:`choose_gl_backend`).
+
+A GLFW initialisation failure inside the viewer's own thread ends the whole process, so
+:func:`check_display` asks GLFW first, from Python, for a display and a window it can
+open, and says in one line why not.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+
+from usm_qp.errors import UsmQpError
+
+
+class RenderingError(UsmQpError):
+    """The live viewer or the video cannot start: no display, no OpenGL context, or no
+    video encoder."""
+
+
+def choose_gl_backend(viewer: bool) -> str | None:
+    """Set ``MUJOCO_GL`` for this process before MuJoCo loads: ``egl`` (headless) unless
+    a viewer is wanted, which leaves it to the user (unset: GLFW, on the viewer's
+    display). Returns the value in force (None: unset). Too late once ``mujoco`` is
+    imported, when it returns what MuJoCo already read."""
+    if "mujoco" not in sys.modules and not viewer:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    return os.environ.get("MUJOCO_GL")
+
+
+def check_display() -> None:
+    """Raise :class:`RenderingError` (one line) unless a viewer window can open here: a
+    ``DISPLAY`` (or ``WAYLAND_DISPLAY``), GLFW initialised on it, a hidden window with an
+    OpenGL context created and destroyed."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise RenderingError("--viewer needs a display, and this session has none (DISPLAY "
+                             "is not set); run it under xvfb-run -a, or use --video instead")
+    try:
+        import glfw
+    except ImportError as e:
+        raise RenderingError(f"--viewer needs the glfw package ({e})") from None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # glfw warns GLFWError; the line below says it
+        if not glfw.init():
+            raise RenderingError(f"--viewer: cannot open the display "
+                                 f"{os.environ.get('DISPLAY', '')!r} (GLFW failed to "
+                                 "initialise); use --video instead")
+        try:
+            glfw.window_hint(glfw.VISIBLE, glfw.FALSE)
+            window = glfw.create_window(64, 64, "usm-qp probe", None, None)
+            if not window:
+                raise RenderingError("--viewer: the display has no usable OpenGL (GLFW "
+                                     "cannot create a window); use --video instead")
+            glfw.destroy_window(window)
+        finally:
+            glfw.default_window_hints()
+            glfw.terminate()
