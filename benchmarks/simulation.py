@@ -30,17 +30,23 @@ FIGURE = PROJECT_ROOT / "docs" / "figures" / "station_keeping.png"
 
 
 def profile_step(robot: Robot, n: int = 3000) -> dict[str, float]:
-    """Microseconds per call: one MuJoCo step, the hydrodynamic wrench, one 10 ms tick."""
+    """Microseconds per call: one MuJoCo step, the hydrodynamic wrench (compiled and its
+    numpy reference), one 10 ms tick."""
     sim = Simulator(robot)
     sim.reset(robot.neutral())
     sim.step(0.1, np.full(7, 10.0))
     m, d = sim.model, sim.data
     import mujoco
 
+    reference = Simulator(robot, kernel="numpy")
+    reference.reset(robot.neutral())
+    reference.step(0.1, np.full(7, 10.0))
     us = {
         "mj_step": timeit.timeit(lambda: mujoco.mj_step(m, d), number=n) / n * 1e6,
-        "hydrodynamics": timeit.timeit(lambda: sim.apply_hydrodynamics(0.002), number=n)
-        / n * 1e6,
+        "hydrodynamics (compiled)": timeit.timeit(lambda: sim.apply_hydrodynamics(0.002),
+                                                  number=n) / n * 1e6,
+        "hydrodynamics (numpy reference)": timeit.timeit(
+            lambda: reference.apply_hydrodynamics(0.002), number=n) / n * 1e6,
     }
     sim5 = Simulator(robot, hydro_substeps=5)
     sim5.reset(robot.neutral())

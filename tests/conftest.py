@@ -29,7 +29,8 @@ def rng() -> np.random.Generator:
 
 
 def pytest_terminal_summary(terminalreporter):
-    """Report how many bad-input cases the fuzzed corpus tried (issue 8)."""
+    """Report how many bad-input cases the fuzzed CLI corpus and the property test of the
+    Python API tried (tests/test_bad_input_corpus.py, tests/api_fuzz.py)."""
     import sys
 
     corpus = sys.modules.get("test_bad_input_corpus") or sys.modules.get(
@@ -39,3 +40,12 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.write_line(
             f"bad-input corpus: {cases['tried']} cases tried, {cases['exit_2']} refused with "
             f"exit 2 and one line, {cases['exit_0']} valid and run to completion")
+    api = getattr(sys.modules.get("api_fuzz"), "TALLY", None)
+    if api and api["tried"]:
+        categories = ", ".join(f"{k.split(':')[1]} {v}" for k, v in sorted(api.items())
+                               if k.startswith("refused:"))
+        terminalreporter.write_line(
+            f"public API property test: {api['tried']} cases tried, {api['refused']} refused "
+            f"with a UsmQpError naming the argument ({categories}), {api['valid']} valid and "
+            f"accepted; {api['tried'] - api['refused'] - api['valid']} otherwise (the known "
+            "failures, marked xfail)")

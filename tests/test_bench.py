@@ -115,7 +115,7 @@ def test_pool_rows_in_job_order_with_progress_lines_and_a_journal(tmp_path):
     journal = [json.loads(line) for line in (tmp_path / "j.jsonl").read_text().splitlines()]
     assert sorted(r["pid"] for r in journal) == sorted(r["pid"] for r in rows)
     paths = write_bench(rows, tmp_path / "out", "test")
-    assert {p.name for p in paths} == {"bench.json", "bench.md",
+    assert {p.name for p in paths} == {"bench.json", "bench.md", "overview.png",
                                       "comparison_station_keeping.png"}
     data = json.loads((tmp_path / "out" / "bench.json").read_text())
     assert len(data["rows"]) == 2 and "track" not in data["rows"][0]

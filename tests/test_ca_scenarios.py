@@ -80,24 +80,57 @@ def test_hqp_dampers_keep_every_cap_beyond_d_s(robot, world):
 
 
 @pytest.mark.parametrize("form", ["tasks", "damper"])
-def test_timing_splits_the_world_queries_from_the_rest(robot, world, form):
-    """ControlOutput.timing: 'collision' is the collision tasks' World queries, measured
-    inside the tasks, and the four parts add up to at most the tick's wall time."""
+def test_one_world_query_per_tick_timed_by_the_controller(robot, world, form, monkeypatch):
+    """Every CA task (three in the tasks form) reads one World query per tick, which the
+    controller runs and times itself: ControlOutput.timing's 'collision' covers that
+    query, and the four parts add up to at most the tick's wall time."""
     import time
 
+    calls = []
+    distances = world.distances
+
+    def counted(*args, **kwargs):
+        t0 = time.perf_counter()
+        out = distances(*args, **kwargs)
+        calls.append(time.perf_counter() - t0)
+        return out
+
+    monkeypatch.setattr(world, "distances", counted)
     controller = CollisionAvoidanceController(robot, world, GOAL, SRMTP() if form == "tasks"
                                               else HQP(solver="daqp"), DynamicController(),
                                               ThrustAllocator("pinv"), AvoidanceParams(form=form))
     q = robot.neutral()
     q[:3] = [4.5, 0.3, 0.0]  # near the cylinder: the queries find pairs
-    for _ in range(3):
+    for tick in range(3):
+        q[0] += 0.01  # a new state every tick
         t0 = time.perf_counter()
         out = controller(q, np.zeros(robot.nv), 0.0, DT)
         wall = time.perf_counter() - t0
         parts = out.timing
-        assert parts["collision"] == sum(t.query_s for t in controller.collision_tasks) > 0
+        assert len(calls) == tick + 1  # one query for all the tasks of the tick
+        assert parts["collision"] >= calls[-1] > 0
         assert all(v >= 0 for v in parts.values()) and sum(parts.values()) <= wall
-    assert len(controller.collision_tasks) == (3 if form == "tasks" else 1)
+    assert len(controller.ca_tasks) == (3 if form == "tasks" else 0)
+
+
+def test_shared_query_gives_each_ca_task_its_own_nearest_obstacle(robot):
+    """The tasks form's one query: each CA task's row is World.distance of its own CAP
+    (the nearest obstacle of the batched rows), on the obstacle course."""
+    from usm_qp.tasks.collision_avoidance import CollisionAvoidance, WorldQuery
+
+    course = World.from_mjcf(SCENES_DIR / "course.xml")
+    query = WorldQuery(course, CAPS)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q = robot.random_configuration(rng)
+        q[:3] = rng.uniform([-2.0, -2.0, -1.0], [2.0, 2.0, 1.0])
+        state = robot.state(q)
+        for cap in CAPS:
+            shared = CollisionAvoidance(course, cap, radius=10.0, query=query).rows(state)
+            alone = course.distance(state, cap)
+            assert shared.info["distance"] == alone.distance
+            assert shared.info["obstacle"] == alone.obstacle
+            np.testing.assert_array_equal(shared.J[0], alone.J)
 
 
 @pytest.mark.parametrize("robot_file", ["eely.xml", "usm7.xml"])
@@ -133,3 +166,31 @@ def test_points_default_to_the_robots_caps_and_unknown_ones_are_refused(robot, w
         CollisionAvoidanceController(robot, world, GOAL, SRMTP(), DynamicController(),
                                      ThrustAllocator("pinv"),
                                      AvoidanceParams(points=("module_99",)))
+
+
+def test_world_query_runs_once_per_state_update(robot, world, monkeypatch):
+    """WorldQuery.at queries the World on the first call after each state update and
+    returns that result until the next update (the same state object updated in place
+    gets a new read-only q each time); a query that cannot serve a task is refused."""
+    from usm_qp.errors import TaskError
+    from usm_qp.tasks.collision_avoidance import CollisionAvoidance, WorldQuery
+
+    calls = []
+    distances = world.distances
+    monkeypatch.setattr(world, "distances",
+                        lambda *a, **k: calls.append(1) or distances(*a, **k))
+    query = WorldQuery(world, CAPS)
+    q = robot.neutral()
+    q[:3] = [3.0, 0.3, 0.0]  # cap_e 1.5 m before the cylinder's surface
+    state = robot.state(q)
+    first = query.at(state)
+    assert query.at(state) is first and len(calls) == 1
+    q[0] += 0.2
+    robot.state(q, out=state)  # updated in place: a new q, so a new query
+    moved = query.at(state)
+    assert moved is not first and len(calls) == 2
+    assert moved.distance.min() < first.distance.min()  # closer to the cylinder at x = 6
+    for bad in (WorldQuery(world, ("cap_b",)), WorldQuery(world, CAPS, influence=1.0),
+                "not a query"):
+        with pytest.raises(TaskError, match="query"):
+            CollisionAvoidance(world, "cap_e", query=bad)

@@ -11,7 +11,8 @@ import pytest
 from usm_qp.cli import main
 from usm_qp.paths import TASKS_DIR
 
-TIMING_KEYS = {"realtime_factor", "controller_time_us", "peak_rss_mb"}
+TIMING_KEYS = {"realtime_factor", "controller_time_us", "peak_rss_mb",
+               "provenance"}  # provenance: the command line (its --out) and the time
 
 
 def _run(tmp_path, name: str, tag: str, extra: list[str]) -> tuple[dict, dict]:

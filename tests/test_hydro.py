@@ -236,3 +236,56 @@ def test_hydro_params_are_checked_and_shared_with_the_controller():
                        ({"nose_drag": float("nan")}, "nose_drag"), ({"drag": 1.0}, "unknown")):
         with pytest.raises(SimulationError, match=match):
             HydroParams(**bad)
+
+
+@pytest.mark.filterwarnings("ignore:eely.xml. not neutrally buoyant")  # at rho = 1000
+@pytest.mark.parametrize("params", [HydroParams(), HydroParams(axial_added_mass=0.3, rho=1000.0,
+                                                               cb_offset=0.05)])
+def test_compiled_hydro_step_equals_the_numpy_wrench(robot, rng, params):
+    """hydro_step (compiled, what the simulator runs) against HydroModel.wrench (numpy) on
+    random states, moving water, both surging directions (the nose term on the front and
+    on the tail) and several calls in a row (the CM accelerations carried between them)."""
+    sims = {k: Simulator(robot, params, current=constant_current([0.1, -0.2, 0.05]), kernel=k)
+            for k in ("compiled", "numpy")}
+    for surge in (1.0, -1.0):
+        q = robot.random_configuration(rng)
+        zeta = rng.normal(size=robot.nv) * 0.5
+        zeta[0] = surge
+        for sim in sims.values():
+            sim.reset(q, zeta)
+        for elapsed in (0.0, 0.002, 0.01, 0.002):
+            for sim in sims.values():
+                mujoco.mj_forward(sim.model, sim.data)
+                sim.apply_hydrodynamics(elapsed)
+            a, b = (sims[k].data.xfrc_applied[sims[k].body_ids] for k in ("compiled", "numpy"))
+            assert np.abs(b).max() > 1.0  # real forces, not zeros on both sides
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+            np.testing.assert_allclose(sims["compiled"]._acc, sims["numpy"]._acc, rtol=1e-12,
+                                       atol=1e-12)
+            for sim in sims.values():  # move on: a new state, so the accelerations change
+                mujoco.mj_step(sim.model, sim.data)
+
+
+def test_compiled_and_numpy_hydrodynamics_give_one_trajectory(robot):
+    """Two seconds of surging and turning under both kernels: the same states to
+    round-off (the compiled step changes speed, not physics)."""
+    logs = {}
+    for kernel in ("compiled", "numpy"):
+        sim = Simulator(robot, hydro_substeps=5, thruster_tau=0.1, kernel=kernel,
+                        current=constant_current([0.0, 0.2, 0.0]))
+        sim.reset(robot.neutral())
+        states = []
+        for k in range(200):
+            sim.step(0.01, np.array([5.0, -3.0, 30.0, 25.0, 0.0, 4.0, -2.0]),
+                     np.full(robot.n_joints, 0.2 * np.sin(0.05 * k)))
+            states.append(np.concatenate(sim.state()))
+        logs[kernel] = np.array(states)
+    assert np.abs(logs["numpy"][-1, :3] - logs["numpy"][0, :3]).max() > 0.3  # it moved
+    np.testing.assert_allclose(logs["compiled"], logs["numpy"], rtol=0.0, atol=1e-9)
+
+
+def test_simulator_kernel_is_checked(robot):
+    from usm_qp.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="kernel"):
+        Simulator(robot, kernel="fortran")

@@ -150,3 +150,12 @@ def test_thrust_plot_draws_each_thrusters_own_limits():
     assert levels == [-30.0, -25.0, 30.0, 50.0]
     assert "limits [-30, 30] N: 1, 2, 5, 6" in horizontal
     assert "limits [-25, 50] N: 3, 4" in horizontal
+
+
+def test_a_run_shorter_than_one_control_period_is_refused(robot):
+    from usm_qp.errors import SimulationError
+
+    sim = Simulator(robot)
+    sim.reset(robot.neutral())
+    with pytest.raises(SimulationError, match="less than one control period"):
+        run(sim, OpenLoopThrust(np.zeros(7)), 0.004, 0.01)

@@ -1,10 +1,13 @@
-"""Video rendering: frames come back from the file, with the path drawn into the scene."""
+"""Video rendering: frames come back from the file, with the path, the CAP spheres and the
+distance lines drawn into the scene; frames stream to the encoder, none is kept."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from usm_qp.reports.video import render_video
+from usm_qp.paths import TASKS_DIR
+from usm_qp.reports.video import VideoRecorder, render_video
 
 
 def _frames(path):
@@ -57,12 +60,12 @@ def test_camera_follows_the_base_of_any_robot(tmp_path):
     from usm_qp import Robot
     from usm_qp.kinematics.mujoco_convert import qpos_from_q
     from usm_qp.paths import ROBOTS_DIR
-    from usm_qp.reports.video import _base_body
+    from usm_qp.reports.video import base_body
 
     robot = Robot.from_mjcf(ROBOTS_DIR / "usm7.xml")
     model = mujoco.MjModel.from_xml_path(str(robot.path))
-    assert _base_body(model) == model.site_bodyid[model.site(robot.roles["base"]).id]
-    assert model.body(_base_body(model)).name == "module_2"
+    assert base_body(model) == model.site_bodyid[model.site(robot.roles["base"]).id]
+    assert model.body(base_body(model)).name == "module_2"
     q = robot.neutral()
     q[:3] = [30.0, -20.0, 5.0]
     out = render_video(model, np.tile(qpos_from_q(q), (2, 1)), tmp_path / "far.mp4",
@@ -73,3 +76,145 @@ def test_camera_follows_the_base_of_any_robot(tmp_path):
     assert hull.sum() > 300
     rows, cols = np.nonzero(hull)
     assert abs(rows.mean() - 120) < 40 and abs(cols.mean() - 160) < 50
+
+
+def _blue(frame):
+    r, b = frame[..., 0].astype(int), frame[..., 2].astype(int)
+    return int(np.sum((b > r + 40) & (b > 70)))  # the translucent CAP spheres
+
+
+def _ticks(model, qpos, dt):
+    """Replayed ticks of the states ``qpos`` (F x nq, MuJoCo order), ``dt`` apart."""
+    from usm_qp.kinematics.mujoco_convert import q_from_qpos
+    from usm_qp.reports.replay import Playback
+    from usm_qp.simulation.runner import Tick
+
+    playback = Playback(model)
+    for k, qp in enumerate(qpos):
+        playback.show(q_from_qpos(qp), None, k * dt)
+        yield Tick(k, k * dt, playback, None, None)
+
+
+@pytest.fixture(scope="module")
+def ca_scene():
+    """ca_single_tb's model, decorations and a few logged states near the cylinder."""
+    from usm_qp.kinematics.mujoco_convert import qpos_from_q
+    from usm_qp.reports.decorations import Decorations
+    from usm_qp.scenarios import load_scenario, run_scenario
+    from usm_qp.scenarios.runner import load_robot
+    from usm_qp.simulation.scene_model import simulation_model
+
+    scenario = load_scenario(TASKS_DIR / "ca_single_tb.toml", sets=["duration_s=0.3"])
+    robot = load_robot(scenario)
+    log = run_scenario(scenario, robot).log
+    model = simulation_model(scenario.robot_path, scenario.scene_path)
+    return model, Decorations.for_scenario(scenario, robot), np.array(
+        [qpos_from_q(q) for q in log.q]), log
+
+
+def test_video_of_a_run_draws_the_cap_spheres_and_distance_lines(ca_scene, tmp_path):
+    """The same states with and without the decorations: the blue CAP spheres (R_o) are
+    there only with them; the captions give each CAP's Coal distance."""
+    model, decorations, qpos, _ = ca_scene
+    plain = VideoRecorder(model, tmp_path / "plain.mp4", width=320, height=240)
+    decorated = VideoRecorder(model, tmp_path / "deco.mp4", decorations, width=320,
+                              height=240)
+    for tick in _ticks(model, qpos[:3], 0.1):
+        plain(tick)
+        decorated(tick)
+    plain.close(), decorated.close()
+    frames_plain, frames_deco = _frames(tmp_path / "plain.mp4"), _frames(tmp_path / "deco.mp4")
+    assert len(frames_plain) == len(frames_deco) == 3
+    assert _blue(frames_deco[0]) > 1000 > 10 * _blue(frames_plain[0])
+
+
+def test_overlay_distances_are_the_logged_ones(ca_scene):
+    """What the viewer and the video draw for a state: the line from each CAP ends on the
+    obstacle at the Coal distance the run's metrics were computed from."""
+    from usm_qp.kinematics.mujoco_convert import q_from_qpos
+    from usm_qp.scenarios.guided_metrics import avoidance_series
+
+    model, decorations, qpos, log = ca_scene
+    series = avoidance_series(decorations.robot, decorations.world, log)
+    for k in (0, len(qpos) - 1):
+        overlay = decorations.measure(q_from_qpos(qpos[k]), log.t[k])
+        for cap in ("cap_e", "cap_b", "cap_r"):
+            d = overlay.distances[cap]
+            assert d.distance == series[f"distance_{cap}"][k]
+            np.testing.assert_allclose(overlay.caps[cap], series[f"position_{cap}"][k])
+            assert np.linalg.norm(d.point_robot - d.point_obstacle) == pytest.approx(
+                d.distance, abs=1e-9)
+            assert f"d({cap}) = {d.distance:.2f} m" in overlay.lines
+
+
+def test_frames_stream_to_the_encoder_and_are_not_kept(ca_scene, tmp_path):
+    """60 frames of 640 x 480 (55 MB of pixels) through the recorder: the traced Python /
+    numpy memory peaks below 10 MB, so no frame outlives its encoding."""
+    import tracemalloc
+
+    model, decorations, qpos, _ = ca_scene
+    recorder = VideoRecorder(model, tmp_path / "long.mp4", decorations)
+    ticks = list(_ticks(model, np.repeat(qpos[:30], 2, axis=0), 0.1))
+    tracemalloc.start()
+    try:
+        for tick in ticks:
+            recorder(tick)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    recorder.close()
+    assert recorder.frames == 60 and len(_frames(tmp_path / "long.mp4")) == 60
+    assert peak < 10e6, peak
+
+
+@pytest.mark.parametrize(("dt", "fps", "frames"), [(0.01, 10, 10), (0.05, 10, 10),
+                                                   (0.01, 4, 4), (0.2, 10, 5)])
+def test_one_frame_per_period_of_simulated_time(mj_model, tmp_path, dt, fps, frames):
+    """Frames follow simulated time, whatever the control rate (at most one per tick)."""
+    qpos = np.tile(mj_model.qpos0, (int(round(1.0 / dt)), 1))
+    qpos[:, 3:7] = [0.0, 1.0, 0.0, 0.0]
+    recorder = VideoRecorder(mj_model, tmp_path / "v.mp4", fps=fps, width=160, height=120)
+    for tick in _ticks(mj_model, qpos, dt):
+        recorder(tick)
+    recorder.close()
+    assert len(_frames(tmp_path / "v.mp4")) == recorder.frames == frames
+
+
+def test_aborted_video_leaves_no_file(mj_model, tmp_path):
+    recorder = VideoRecorder(mj_model, tmp_path / "v.mp4", width=160, height=120)
+    recorder.abort()
+    assert not (tmp_path / "v.mp4").exists()
+
+
+def test_video_without_its_encoder_says_what_to_install(mj_model, tmp_path, monkeypatch):
+    import sys
+
+    from usm_qp.reports.display import RenderingError
+
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    with pytest.raises(RenderingError, match=r"pip install 'usm-qp\[video\]'"):
+        VideoRecorder(mj_model, tmp_path / "v.mp4")
+
+
+@pytest.mark.parametrize(("kwargs", "what"), [({"width": 100}, "width"),
+                                              ({"height": 0}, "height"),
+                                              ({"fps": float("nan")}, "fps")])
+def test_bad_video_size_or_rate(mj_model, tmp_path, kwargs, what):
+    from usm_qp.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=what):
+        VideoRecorder(mj_model, tmp_path / "v.mp4", **kwargs)
+
+
+def test_video_is_finished_when_the_run_ends(tmp_path):
+    """The closed loop calls the recorder's finish(): the file is complete (and the
+    renderer freed) before the run's metrics are computed, without a close()."""
+    from usm_qp.scenarios import load_scenario, run_scenario
+    from usm_qp.simulation.scene_model import simulation_model
+
+    scenario = load_scenario(TASKS_DIR / "surge.toml", sets=["duration_s=0.5"])
+    recorder = VideoRecorder(simulation_model(scenario.robot_path), tmp_path / "v.mp4",
+                             width=160, height=120)
+    run_scenario(scenario, on_tick=recorder)
+    assert len(_frames(tmp_path / "v.mp4")) == 5
+    assert recorder.close() == tmp_path / "v.mp4"  # idempotent

@@ -1,6 +1,8 @@
 """usm-qp: optimisation-based inverse kinematics and motion control of underwater
 swimming manipulators (Hoffmann, NTNU 2018, and beyond)."""
 
+from typing import TYPE_CHECKING
+
 from usm_qp.errors import (
     ConfigError,
     FrameNotFound,
@@ -72,6 +74,12 @@ __all__ = [
     "SelfCollision",
     "VelocityDamper",
 ]
+
+if TYPE_CHECKING:  # what _LAZY loads, for type checkers and the API reference
+    from usm_qp.collision import World
+    from usm_qp.control.allocation import ThrustAllocator
+    from usm_qp.tasks.collision_avoidance import CollisionAvoidance, VelocityDamper
+    from usm_qp.tasks.self_collision import SelfCollision
 
 _LAZY = {  # loaded on first use: they pull in Coal and MuJoCo
     "World": "usm_qp.collision",

@@ -8,18 +8,24 @@ tick or per level instead of one per matrix operation; each compiled cascade has
 numpy reference beside it (:mod:`usm_qp.resolutions.srmtp_reference`,
 :mod:`usm_qp.resolutions.hqp_reference`).
 
-Compiled code is cached on disk next to the modules (``__pycache__``), so only the first
-run on a machine pays the compilation (a few seconds per kernel module).
+Compiled code is cached on disk next to the modules (``__pycache__``, or
+``NUMBA_CACHE_DIR``), so only the first run on a machine pays the compilation. The closed
+loop compiles (or loads) every kernel it will call before its timed loop
+(:func:`usm_qp.simulation.runner.run` warms the controller and the simulator up), under
+:func:`compile_notice`, which prints one line while numba actually compiles, so neither
+the real-time factor nor the controller timings of a first run count compilation.
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 
 import numba
 import numpy as np
 from numba import types
+from numba.core import event
 
 jit = numba.njit(cache=True, nogil=True)  # decorator for every kernel
 
@@ -40,3 +46,38 @@ else:  # pragma: no cover - no clock_gettime: per-level times read 0
     def monotonic() -> float:
         """0.0 (no clock_gettime on this platform)."""
         return 0.0
+
+
+class _FirstCompile(event.Listener):
+    """Writes ``message`` once, when numba starts its first compilation (not on cache
+    loads); remembers when, so the line can be completed with the time taken."""
+
+    def __init__(self, message: str, stream):
+        self.message, self.stream, self.started = message, stream, None
+
+    def on_start(self, event) -> None:
+        if self.started is None:
+            self.started = time.perf_counter()
+            self.stream.write(self.message)
+            self.stream.flush()
+
+    def on_end(self, event) -> None:
+        pass
+
+
+@contextlib.contextmanager
+def compile_notice(message: str = "usm-qp: compiling the numerical kernels for this machine "
+                                  "(first run only, cached for the next ones) ...",
+                   stream=None):
+    """Within the block, the first numba compilation writes ``message`` to ``stream``
+    (stderr), completed with the seconds it all took when the block ends; nothing is
+    written when every kernel comes from the cache."""
+    listener = _FirstCompile(message, sys.stderr if stream is None else stream)
+    try:
+        with event.install_listener("numba:compile", listener):
+            yield
+    finally:
+        if listener.started is not None:
+            seconds = time.perf_counter() - listener.started
+            listener.stream.write(f" done ({seconds:.1f} s)\n")
+            listener.stream.flush()

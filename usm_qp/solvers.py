@@ -23,7 +23,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as spa
 
-from usm_qp.checks import as_name
+from usm_qp.checks import as_matrix, as_name, as_vector
 from usm_qp.errors import ParameterError, QPSolveError, SolverNotFound
 from usm_qp.jit import jit
 
@@ -113,9 +113,12 @@ def check_options(solver: str, options: dict, what: str, error=ParameterError) -
     """``options`` if back-end ``solver`` accepts them: one small QP is solved with them
     (an unknown or bad option would otherwise fail every solve, later); ``error``
     naming ``what`` otherwise."""
+    backend = get_backend(solver)
+    if not isinstance(options, dict):
+        raise error(f"{what}: options must be a dict of the back-end's settings, got "
+                    f"{options!r}")
     if not options:
         return options
-    backend = get_backend(solver)
     probe = QPProblem(np.eye(2), -np.ones(2), np.eye(2), np.full(2, 0.5))
     try:
         solve_once(probe, backend, {**backend.options, **options})
@@ -164,12 +167,12 @@ class QPProblem:
     def __post_init__(self) -> None:
         for what in ("H", "c", "G", "h", "A", "b", "lb", "ub"):
             value = getattr(self, what)
-            if value is not None:
+            if value is not None or what in ("H", "c"):
                 object.__setattr__(self, what, _qp_array(what, value))
-        n = self.c.shape[0] if self.c.ndim == 1 else -1
-        if self.c.ndim != 1 or self.H.shape != (n, n):
-            raise ParameterError(f"QP: H has shape {self.H.shape}, c {self.c.shape}; "
-                                 "expected (n, n) and (n,)")
+        n = self.c.shape[0]
+        if self.H.shape != (n, n):
+            raise ParameterError(f"QP: H has shape {self.H.shape} but c has {n} entries "
+                                 "(expected H (n, n) and c (n,))")
         for M, v, what in ((self.G, self.h, "G/h"), (self.A, self.b, "A/b")):
             if (M is None) != (v is None):
                 raise ParameterError(f"QP: {what} must be given together")
@@ -203,20 +206,20 @@ class QPProblem:
 def _qp_array(what: str, value) -> np.ndarray:
     """A float matrix (H, G, A) or vector (the others) with no NaN (inf only in the
     bounds h, lb, ub), else ParameterError."""
-    try:
-        a = value if type(value) is np.ndarray and value.dtype == np.float64 else \
-            np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise ParameterError(f"QP: {what} is not numeric ({e})") from None
     ndim = 2 if what in ("H", "G", "A") else 1
-    if a.ndim != ndim:
-        raise ParameterError(f"QP: {what} must be {ndim}-D, got shape {a.shape}")
-    if what in ("h", "lb", "ub"):
-        if np.isnan(a).any():
-            raise ParameterError(f"QP: {what} contains NaN")
-    elif not np.isfinite(a).all():
+    bound = what in ("h", "lb", "ub")
+    if type(value) is not np.ndarray or value.dtype != np.float64:  # convert and check
+        check = as_matrix if ndim == 2 else as_vector
+        value = check(value, f"QP: {what}", allow_inf=bound)
+    if value.ndim != ndim:  # a float array, as the hot path builds them
+        raise ParameterError(f"QP: {what} must be {ndim}-D, got shape {value.shape}")
+    if bound:  # no NaN, and no bound that no x meets (h, ub = -inf; lb = +inf)
+        if not ((value < np.inf) if what == "lb" else (value > -np.inf)).all():
+            side = "+inf" if what == "lb" else "-inf"
+            raise ParameterError(f"QP: {what} contains NaN or {side} (no x meets it)")
+    elif not np.isfinite(value).all():
         raise ParameterError(f"QP: {what} contains NaN or inf")
-    return a
+    return value
 
 
 @jit
@@ -262,6 +265,8 @@ def solve_qp(problem: QPProblem, solver: str, initvals: np.ndarray | None = None
     if not isinstance(problem, QPProblem):
         raise ParameterError(f"solve_qp: problem must be a QPProblem, got "
                              f"{type(problem).__name__}")
+    if initvals is not None:
+        initvals = as_vector(initvals, "solve_qp: initvals (a start point)", len(problem.c))
     try:
         return solve_once(problem, backend, {**backend.options, **options}, initvals)
     except QPSolveError:

@@ -14,6 +14,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
+from usm_qp.checks import as_vector
 from usm_qp.errors import StateError, TaskError
 from usm_qp.jit import jit
 from usm_qp.kinematics import KinematicState
@@ -93,6 +94,7 @@ class StackRows:
 
     def violation(self, zeta: np.ndarray) -> np.ndarray:
         """Per row, the distance of J zeta to [lower, upper] (0 where satisfied)."""
+        zeta = as_vector(zeta, "stack rows: zeta", self.nv, error=StateError)
         Jz = self.J @ zeta
         return np.maximum(Jz - self.upper, 0.0) + np.maximum(self.lower - Jz, 0.0)
 
@@ -164,6 +166,7 @@ class Stack:
         self._starts = tuple(starts)
         self._equality = [task.kind is TaskKind.EQUALITY for task in self._tasks]
         self._need_state = [task.name for task in self._tasks if task.needs_state]
+        self._robot = _one_robot(self._tasks)  # the robot its tasks read (None: none)
         self._layout: tuple = ((), None)  # last tick's (rows per task, (equality, offsets)):
         # reused while every task returns as many rows as then
 
@@ -186,7 +189,7 @@ class Stack:
         one. ``nv`` (the size of zeta) comes from ``state.robot.nv``, else from ``nv``,
         else from the tasks' Jacobians, which must all agree.
         """
-        self._check_state(state)
+        self._check_state(state, nv)
         flat = tuple([task.rows(state) for task in self._tasks])
         nv = state.robot.nv if state is not None else self._width(flat, nv)
         counts = tuple([len(r.lower) for r in flat])
@@ -218,8 +221,8 @@ class Stack:
                 raise TaskError(f"task {task.name!r} is {task.kind} but returned "
                                 f"{r.kind} rows")
 
-    def _check_state(self, state) -> None:
-        """A KinematicState, or None when no task reads one."""
+    def _check_state(self, state, nv) -> None:
+        """A KinematicState, or None when no task reads one; an nv that agrees with it."""
         if state is None:
             if self._need_state:
                 names = ", ".join(map(repr, self._need_state))
@@ -228,6 +231,14 @@ class Stack:
         elif not isinstance(state, KinematicState):
             raise StateError(f"stack: state must be a KinematicState (robot.state(q)) or "
                              f"None, got {type(state).__name__}")
+        elif self._robot is not None and state.robot is not self._robot \
+                and not _same_robot(state.robot, self._robot):
+            raise StateError(f"stack: state is a KinematicState of another robot "
+                             f"({state.robot.path.name}) than the one its tasks were built "
+                             f"for ({self._robot.path.name})")
+        if nv is not None and self._width((), nv) != (nv if state is None else state.robot.nv):
+            raise TaskError(f"stack: nv = {nv!r} but the state's robot has nv = "
+                            f"{state.robot.nv}")
 
     @staticmethod
     def _width(flat: tuple[TaskRows, ...], nv) -> int:
@@ -257,6 +268,23 @@ class Stack:
                 return TaskError(f"task {r.name!r}: J has {r.J.shape[1]} columns, "
                                  f"expected nv = {nv}")
         return TaskError(f"stack: rows of width {nv} expected")  # pragma: no cover
+
+
+def _same_robot(a, b) -> bool:
+    """Two Robot objects read from the same description (same file, sizes, frames)."""
+    return a.path == b.path and a.nq == b.nq and a.frame_names == b.frame_names
+
+
+def _one_robot(tasks: tuple[Task, ...]):
+    """The robot the tasks read (their ``robot`` attribute), None when none has one; a
+    TaskError when two tasks were built for different robots."""
+    robots = {id(r): (r, t.name) for t in tasks if (r := getattr(t, "robot", None)) is not None}
+    first = next(iter(robots.values()), (None, ""))
+    for robot, name in robots.values():
+        if not _same_robot(robot, first[0]):
+            raise TaskError(f"stack: task {first[1]!r} was built for {first[0].path.name} "
+                            f"but task {name!r} for {robot.path.name}")
+    return first[0]
 
 
 def _level(i: int, level) -> tuple[Task, ...]:

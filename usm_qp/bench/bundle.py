@@ -24,6 +24,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from usm_qp.errors import ConfigError, ParameterError
 from usm_qp.scenarios.config import Scenario
 from usm_qp.scenarios.model_files import collect_files, write_files
 
@@ -49,12 +50,22 @@ class ScenarioBundle:
 
     def materialize(self, folder: str | Path) -> Path:
         """Write every file under ``folder`` and return the scenario TOML's path there."""
-        root = write_files(self.files, folder)
+        if not isinstance(folder, str | Path) or not str(folder) or Path(folder).is_file():
+            raise ParameterError(f"ScenarioBundle.materialize: folder must be a folder path, "
+                                 f"got {folder!r}")
+        try:
+            root = write_files(self.files, folder)
+        except OSError as e:
+            raise ParameterError(f"ScenarioBundle.materialize: cannot write the scenario's "
+                                 f"files into folder {folder}: {e}") from e
         return root / self.entry
 
 
 def bundle_scenario(scenario: Scenario) -> ScenarioBundle:
     """Every file a loaded scenario reads, as a :class:`ScenarioBundle`."""
+    if not isinstance(scenario, Scenario) or not scenario.source:
+        raise ConfigError(f"bundle_scenario: scenario must be a Scenario read from a file "
+                          f"(load_scenario(path)), got {scenario!r:.80}")
     source = Path(scenario.source).resolve()
     models = [Path(scenario.robot_path)]
     if scenario.scene_path is not None:

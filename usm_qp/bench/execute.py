@@ -109,6 +109,9 @@ def run_bench(jobs: Iterable[BenchJob], workers: int = 1, dask: str | None = Non
 
     Progress goes to ``stream`` (stderr); ``journal`` receives each row as it finishes.
     """
+    if isinstance(jobs, BenchJob | str | bytes) or not isinstance(jobs, Iterable):
+        raise ParameterError(f"run_bench: jobs must be a list of BenchJob (from plan()), got "
+                             f"{type(jobs).__name__}")
     jobs = list(jobs)
     workers = as_int(workers, "run_bench: workers", ge=1)
     if not jobs:

@@ -24,8 +24,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from usm_qp.bench.bundle import ScenarioBundle
-from usm_qp.errors import UsmQpError
+from usm_qp.checks import as_bool, as_choice, as_float, as_name, as_optional_float
+from usm_qp.errors import ParameterError, UsmQpError
 from usm_qp.scenarios import load_scenario, run_scenario
+from usm_qp.scenarios.config import ALLOCATIONS, RESOLUTIONS
+from usm_qp.scenarios.drawing import scene_drawing
+from usm_qp.solvers import get_backend
 
 TRACK_POINTS = 400  # samples of the base trajectory kept for the comparison figure
 WARMUP_S = 0.05  # simulated seconds of an untimed warm-up run (5 control ticks at 100 Hz)
@@ -57,6 +61,22 @@ class BenchJob:
     sets: tuple[str, ...] = ()
     method: str = ""
     simulated_s: float = field(default=1.0, compare=False)
+
+    def __post_init__(self) -> None:
+        as_name(self.scenario, "BenchJob: scenario")
+        as_choice(self.resolution, "BenchJob: resolution", ("-", *RESOLUTIONS))
+        as_choice(self.allocation, "BenchJob: allocation", ("-", *ALLOCATIONS))
+        if as_name(self.backend, "BenchJob: backend") != "-":
+            get_backend(self.backend)  # SolverNotFound, listing the installed ones
+        as_optional_float(self.duration_s, "BenchJob: duration_s", gt=0.0)
+        if isinstance(self.sets, str) or not isinstance(self.sets, list | tuple) \
+                or not all(isinstance(item, str) for item in self.sets):
+            raise ParameterError(f"BenchJob: sets must be a list of 'table.key=value' "
+                                 f"strings, got {self.sets!r}")
+        object.__setattr__(self, "sets", tuple(self.sets))
+        if not isinstance(self.method, str):
+            raise ParameterError(f"BenchJob: method must be a string, got {self.method!r}")
+        as_float(self.simulated_s, "BenchJob: simulated_s", gt=0.0)
 
     @property
     def label(self) -> str:
@@ -126,7 +146,10 @@ def run_job(job: BenchJob, warm_up: bool = False) -> dict:
     (or compiling) the kernels it calls is not in its figures (for a fresh process; the
     local pool forks its runs from a server that has made that warm-up already).
     """
-    if warm_up:
+    if not isinstance(job, BenchJob):
+        raise ParameterError(f"run_job: job must be a BenchJob (from plan()), got "
+                             f"{type(job).__name__}")
+    if as_bool(warm_up, "run_job: warm_up"):
         with contextlib.suppress(Exception):  # the timed run reports any problem
             _run(dataclasses.replace(job, duration_s=WARMUP_S))
     start = time.perf_counter()
@@ -155,4 +178,5 @@ def run_job(job: BenchJob, warm_up: bool = False) -> dict:
         "pid": os.getpid(),
         "metrics": _scenario_metrics(m),
         "track": q[keep, :3].tolist(),
+        "scene": scene_drawing(result.context),
     }

@@ -43,6 +43,19 @@ class MonteCarloPlan:
     worlds: dict[str, str]
 
 
+def _methods(methods) -> list:
+    """The method names of ``methods``: one name, an iterable of names, or None (all)."""
+    if methods is None:
+        return list(MONTE_CARLO_METHODS)
+    if isinstance(methods, str):
+        return [methods]
+    try:
+        return list(methods)
+    except TypeError:
+        raise ParameterError(f"plan_monte_carlo: methods must be a method name or a list of "
+                             f"them, got {methods!r}") from None
+
+
 def plan_monte_carlo(n: int, seed: int = 0, methods: Iterable[str] | None = None,
                      scenario: str | Path = "ca_monte_carlo",
                      duration_s: float | None = None) -> MonteCarloPlan:
@@ -52,7 +65,7 @@ def plan_monte_carlo(n: int, seed: int = 0, methods: Iterable[str] | None = None
     n = as_int(n, "plan_monte_carlo: n (worlds)", ge=1)
     seed = as_int(seed, "plan_monte_carlo: seed", ge=0)
     duration_s = as_optional_float(duration_s, "plan_monte_carlo: duration_s", gt=0.0)
-    methods = [methods] if isinstance(methods, str) else list(methods or MONTE_CARLO_METHODS)
+    methods = _methods(methods)
     unknown = [m for m in methods if m not in MONTE_CARLO_METHODS]
     if unknown:
         raise ParameterError(f"plan_monte_carlo: method {unknown[0]!r} is not one of "
@@ -77,6 +90,10 @@ def plan_monte_carlo(n: int, seed: int = 0, methods: Iterable[str] | None = None
 
 def monte_carlo_summary(rows: list[dict]) -> dict[str, dict]:
     """Per method: runs, success rate, collisions, minimum distances, time to goal."""
+    if not isinstance(rows, list | tuple) or not all(
+            isinstance(r, dict) and "method" in r and "status" in r for r in rows):
+        raise ParameterError("monte_carlo_summary: rows must be run_bench's rows (dicts with "
+                             f"'method' and 'status'), got {rows!r:.80}")
     summary = {}
     for method in dict.fromkeys(r["method"] for r in rows):
         mine = [r for r in rows if r["method"] == method]
@@ -119,6 +136,11 @@ def monte_carlo_markdown(summary: dict[str, dict], command: str) -> str:
 def write_monte_carlo(rows: list[dict], out: Path, command: str,
                       worlds: dict[str, str]) -> list[Path]:
     """bench.json/.md, monte_carlo.json/.md and worlds/ into ``out``, atomically."""
+    if not isinstance(worlds, dict) or not all(
+            isinstance(k, str) and Path(k).name == k and isinstance(v, str)
+            for k, v in worlds.items()):
+        raise ParameterError(f"write_monte_carlo: worlds must map file names to MJCF texts "
+                             f"(MonteCarloPlan.worlds), got {worlds!r:.80}")
     summary = monte_carlo_summary(rows)
     extra = {"monte_carlo.json": json.dumps(summary, indent=1) + "\n",
              "monte_carlo.md": monte_carlo_markdown(summary, command),

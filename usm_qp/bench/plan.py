@@ -30,8 +30,8 @@ from dataclasses import dataclass
 
 from usm_qp.bench.bundle import bundle_scenario
 from usm_qp.bench.jobs import BenchJob
-from usm_qp.checks import as_optional_float
-from usm_qp.errors import ParameterError
+from usm_qp.checks import as_bool, as_int, as_optional_float
+from usm_qp.errors import ConfigError, ParameterError
 from usm_qp.kinematics import Robot
 from usm_qp.scenarios import Scenario, load_scenario
 from usm_qp.scenarios.catalog import find_scenario, shipped_scenarios
@@ -88,6 +88,9 @@ def scenario_use(scenario: Scenario) -> ScenarioUse:
     its allocator (None: open loop) and its task stack (``stack``: path following with
     the configuration controller, collision avoidance; none: station keeping, path
     following without the configuration controller)."""
+    if not isinstance(scenario, Scenario) or not scenario.source:
+        raise ConfigError(f"scenario_use: scenario must be a Scenario read from a file "
+                          f"(load_scenario(path)), got {scenario!r:.80}")
     robot = load_robot(scenario)
     controllers = {r: _build(scenario, r, robot) for r in RESOLUTIONS}
     first = controllers[RESOLUTIONS[0]]
@@ -143,6 +146,7 @@ def plan_scenario(name_or_path, quick: bool = False, backends: Iterable[str] | N
                   duration_s: float | None = None) -> PlannedScenario:
     """The jobs of one scenario (a shipped name or a file): every combination that can
     differ, each carrying the scenario's files; ``duration_s`` [s] caps the runs."""
+    quick = as_bool(quick, "bench: quick")
     duration_s = as_optional_float(duration_s, "bench: duration_s", gt=0.0)
     backends = _names(backends, "bench: backends")
     for name in backends:
@@ -202,6 +206,11 @@ def plan(quick: bool = False, scenarios: Iterable[str] | None = None,
 
 def plan_markdown(planned: list[PlannedScenario], n_backends: int) -> str:
     """The plan as a table: runs kept per scenario out of the naive cross product."""
+    if not isinstance(planned, list | tuple) or not all(isinstance(p, PlannedScenario)
+                                                         for p in planned):
+        raise ParameterError(f"plan_markdown: planned must be a list of PlannedScenario "
+                             f"(plan_scenarios()), got {planned!r:.80}")
+    n_backends = as_int(n_backends, "plan_markdown: n_backends", ge=1)
     naive = len(RESOLUTIONS) * len(ALLOCATIONS) * n_backends
     lines = ["| scenario | controller | QP reached by | runs | of the cross product |",
              "|---|---|---|---:|---:|"]

@@ -1,5 +1,6 @@
-"""The bench's outputs: ``bench.json`` (every row), ``bench.md`` (the table) and one
-``comparison_<scenario>.png`` per scenario, written atomically into one folder."""
+"""The bench's outputs: ``bench.json`` (every row), ``bench.md`` (the table),
+``overview.png`` (the bench at a glance) and one ``comparison_<scenario>.png`` per
+scenario (:mod:`usm_qp.bench.figures`), written atomically into one folder."""
 
 from __future__ import annotations
 
@@ -8,9 +9,9 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
-
 from usm_qp.scenarios.folders import replacing_folder
+
+FIGURE_KEYS = ("track", "scene")  # what a row carries for the figures only
 
 
 def fmt_cell(value) -> str:
@@ -36,8 +37,10 @@ def _cells(r: dict, keys: list[str], width: int) -> list[str]:
             f"{r['peak_rss_mb']:.0f}", "ok"]
 
 
-def bench_markdown(rows: list[dict], command: str) -> str:
-    """The Markdown table of a bench run (one row per run; failed runs say why)."""
+def bench_markdown(rows: list[dict], command: str, figures: list[str] = ()) -> str:
+    """The Markdown table of a bench run (one row per run; failed runs say why), with
+    the ``figures`` (file names beside it: the overview first, after the intro line;
+    the comparisons after the table)."""
     keys = sorted({k for r in rows if r["status"] == "ok" for k in r["metrics"]})
     head = ["scenario", "resolution", "back-end", "allocation", *keys, "thrust [N s]",
             "ctrl median [us]", "p95 [us]", "kin/col/solve/alloc [us]", "RTF", "peak MB",
@@ -46,51 +49,49 @@ def bench_markdown(rows: list[dict], command: str) -> str:
              f"({os.cpu_count()} cores, shared machine: timings are indicative).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(_cells(r, keys, len(head))) + " |" for r in rows]
+    overview = [f for f in figures if not f.startswith("comparison_")]
+    lines[1:1] = [line for f in overview for line in ("", f"![the bench at a glance]({f})")]
+    for f in figures:
+        if f.startswith("comparison_"):
+            scenario = f.removeprefix("comparison_").removesuffix(".png")
+            lines += ["", f"![{scenario}: base tracks over the scene]({f})"]
     return "\n".join(lines) + "\n"
 
 
-def comparison_figure(rows: list[dict], scenario: str, path: Path) -> Path | None:
-    """Base trajectories of one scenario, one line per (resolution, allocation) pair (its
-    first back-end), top and side views."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+def _save(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    chosen = {}
-    for r in rows:
-        if r["scenario"] == scenario and r["status"] == "ok" and "track" in r:
-            chosen.setdefault((r["resolution"], r["allocation"]), r)
-    if not chosen:
-        return None
-    fig, (ax_xy, ax_xz) = plt.subplots(1, 2, figsize=(11, 4))
-    for (resolution, allocation), r in sorted(chosen.items()):
-        track = np.array(r["track"])
-        label = f"{resolution} ({r['backend']}), alloc {allocation}"
-        ax_xy.plot(track[:, 0], track[:, 1], label=label)
-        ax_xz.plot(track[:, 0], track[:, 2])
-    ax_xy.set(xlabel="x [m]", ylabel="y [m]", title=f"{scenario}: base, top view")
-    ax_xz.set(xlabel="x [m]", ylabel="z [m]", title="side view")
-    ax_xy.legend(fontsize="small")
-    fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
-    return path
+
+
+def _write_figures(rows: list[dict], folder: Path) -> list[str]:
+    """overview.png and the comparison figures; returns their file names."""
+    from usm_qp.bench.figures import comparison_figure, overview_figure
+
+    names = []
+    if any(r["status"] == "ok" for r in rows):
+        _save(overview_figure(rows), folder / "overview.png")
+        names.append("overview.png")
+    for scenario in dict.fromkeys(r["scenario"] for r in rows):
+        fig = comparison_figure(rows, scenario)
+        if fig is not None:
+            _save(fig, folder / f"comparison_{scenario}.png")
+            names.append(f"comparison_{scenario}.png")
+    return names
 
 
 def write_bench(rows: list[dict], out: Path, command: str, extra: dict[str, str] | None = None,
                 figures: bool = True) -> list[Path]:
-    """bench.json, bench.md, one comparison figure per scenario (unless ``figures`` is
-    False) and the ``extra`` files (relative name -> text), written atomically."""
+    """bench.json, bench.md, overview.png and one comparison figure per scenario (unless
+    ``figures`` is False) and the ``extra`` files (relative name -> text), atomically."""
     out = Path(out)
     with replacing_folder(out) as tmp:
-        clean = [{k: v for k, v in r.items() if k != "track"} for r in rows]
+        clean = [{k: v for k, v in r.items() if k not in FIGURE_KEYS} for r in rows]
         (tmp / "bench.json").write_text(json.dumps({"command": command, "rows": clean},
                                                    indent=1) + "\n")
-        (tmp / "bench.md").write_text(bench_markdown(rows, command))
-        if figures:
-            for scenario in dict.fromkeys(r["scenario"] for r in rows):
-                comparison_figure(rows, scenario, tmp / f"comparison_{scenario}.png")
+        names = _write_figures(rows, tmp) if figures else []
+        (tmp / "bench.md").write_text(bench_markdown(rows, command, names))
         for name, text in (extra or {}).items():
             (tmp / name).parent.mkdir(parents=True, exist_ok=True)
             (tmp / name).write_text(text)

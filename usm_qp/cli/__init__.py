@@ -1,22 +1,39 @@
 """The ``usm-qp`` command line. Bad input exits with status 2 and one line, no traceback.
 
-One module per subcommand: ``report``, ``run``, ``scenarios``, ``bench``.
+One module per subcommand: ``report``, ``run``, ``replay``, ``scenarios``, ``bench``.
 """
 
 from __future__ import annotations
 
-import os
+import argparse
+import shlex
 import sys
+from importlib import metadata
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering, before mujoco loads
+from usm_qp.reports.display import choose_gl_backend
 
-from importlib import metadata  # noqa: E402
+choose_gl_backend()  # MUJOCO_GL=egl on a headless Linux machine, before mujoco loads
 
-from usm_qp.cli import bench, report, run, scenarios  # noqa: E402
+from usm_qp.cli import bench, replay, report, run, scenarios  # noqa: E402
 from usm_qp.cli.common import Parser, check_writable  # noqa: E402
 from usm_qp.errors import UsmQpError  # noqa: E402
 
 __all__ = ["build_parser", "check_writable", "main"]
+
+DESCRIPTION = """\
+Inverse kinematics and motion control of underwater swimming manipulators (snake robots
+with joints and thrusters): run the shipped scenarios or your own, watch them live or
+replay them, compare resolutions and QP back-ends on benches, report on a robot model."""
+EXAMPLES = """\
+examples:
+  usm-qp scenarios                          # the shipped scenarios
+  usm-qp run pf_spiral_3d --video           # results/pf_spiral_3d/ with video.mp4
+  usm-qp run ca_single_tb --viewer          # watch it live (needs a display)
+  usm-qp replay results/ca_single_tb        # play it back
+  usm-qp bench --quick                      # the comparison bench, a few minutes
+  usm-qp report --robot robots/usm7.xml     # frames, masses, thruster matrix rank
+
+usm-qp COMMAND --help says more about each command; docs/ has the rest."""
 
 
 def _version() -> str:
@@ -31,20 +48,24 @@ def build_parser() -> Parser:
     from usm_qp.bench import MONTE_CARLO_METHODS
     from usm_qp.scenarios.config import ALLOCATIONS, RESOLUTIONS
 
-    parser = Parser(prog="usm-qp", description="Inverse kinematics and motion control of "
-                    "underwater swimming manipulators: scenarios, benches, model reports.")
+    parser = Parser(prog="usm-qp", description=DESCRIPTION, epilog=EXAMPLES,
+                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"usm-qp {_version()}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    report.add_parser(sub)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser,
+                                metavar="COMMAND")
     run.add_parser(sub, ALLOCATIONS, RESOLUTIONS)
+    replay.add_parser(sub)
     scenarios.add_parser(sub)
     bench.add_parser(sub, ALLOCATIONS, RESOLUTIONS, tuple(MONTE_CARLO_METHODS))
+    report.add_parser(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run a subcommand; user errors print one line and return 2."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    args.command_line = shlex.join(["usm-qp", *argv])
     try:
         return args.func(args)
     except UsmQpError as e:
@@ -53,3 +74,6 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:
         sys.stderr.write(f"usm-qp: error: {e.filename or ''}: {e.strerror}\n")
         return 2
+    except KeyboardInterrupt:  # Ctrl-C: the viewer and the video are closed on the way
+        sys.stderr.write("usm-qp: interrupted\n")
+        return 130

@@ -10,15 +10,36 @@ import sys
 import threading
 from pathlib import Path
 
-from usm_qp.cli.common import check_writable, nonnegative_int, positive_float, positive_int
+from usm_qp.cli.common import (
+    add_subcommand,
+    check_writable,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
 from usm_qp.errors import ConfigError
 
 FILTERS = ("scenario", "backend", "resolution", "allocation")
+DESCRIPTION = """\
+Runs every scenario x resolution x allocation x QP back-end combination (each run in a \
+process of its own) and writes bench.json, bench.md and the comparison figures; \
+--monte-carlo N runs N seeded random obstacle worlds per method instead. Filters \
+narrow the plan; --plan prints it without running. Runs go to local processes \
+(--workers) or to a Dask cluster (--dask). Ctrl-C keeps the finished runs in \
+OUT.partial.jsonl."""
+EXAMPLES = """\
+  usm-qp bench --quick                        # a few minutes, results/bench/
+  usm-qp bench --plan                         # what would run, and how many
+  usm-qp bench --scenario ca_course --backend daqp --backend proxqp
+  usm-qp bench --monte-carlo 50 --seed 1 --workers 8
+  usm-qp bench --dask tcp://scheduler:8786    # on a cluster (docs/dask.md)
+"""
 
 
 def add_parser(sub, allocations, resolutions, methods) -> None:
     """Register the subcommand."""
-    bench = sub.add_parser("bench", help="scenarios x resolutions x allocations x back-ends")
+    bench = add_subcommand(sub, "bench", "compare resolutions, allocations and QP back-ends",
+                           DESCRIPTION, EXAMPLES)
     bench.add_argument("--quick", action="store_true", help="short runs (a few minutes)")
     bench.add_argument("--out", default="results/bench", help="output folder")
     bench.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,

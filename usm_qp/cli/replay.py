@@ -18,9 +18,9 @@ in the run's own video. No controller and no physics run: what is shown is what 
 logged. --viewer (the default when neither is given) shows it in MuJoCo's viewer, \
 paced to real time or --speed; --video OUT.mp4 renders it offscreen."""
 EXAMPLES = """\
-  usm-qp replay results/ca_single_tb                   # in the viewer, real time
+  usm-qp replay results/ca_single_tb          # in the viewer, real time
   usm-qp replay results/pf_spiral_3d --viewer --speed 10
-  usm-qp replay results/ca_course --video /tmp/ca_course.mp4   # headless, to a file
+  usm-qp replay results/ca_course --video /tmp/ca.mp4   # headless, to a file
 """
 
 

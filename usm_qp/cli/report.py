@@ -5,12 +5,24 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from usm_qp.cli.common import add_subcommand
 from usm_qp.paths import DEFAULT_ROBOT
+
+DESCRIPTION = """\
+Loads a robot MJCF as usm-qp sees it (Pinocchio for kinematics, MuJoCo for simulation) \
+and writes model_report.json and model.png: its frames and roles, module masses and \
+lengths, the rank of the thruster matrix T(q) straight and bent, and how closely \
+MuJoCo's Jacobians agree with Pinocchio's."""
+EXAMPLES = """\
+  usm-qp report                               # the Eely, into results/report/
+  usm-qp report --robot robots/usm7.xml --out /tmp/usm7
+"""
 
 
 def add_parser(sub) -> None:
     """Register the subcommand."""
-    report = sub.add_parser("report", help="model report: frames, masses, T(q) rank, agreement")
+    report = add_subcommand(sub, "report", "model report of a robot: frames, masses, T(q) "
+                            "rank, MuJoCo agreement", DESCRIPTION, EXAMPLES)
     report.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot MJCF file")
     report.add_argument("--out", default="results/report", help="output folder")
     report.set_defaults(func=run)

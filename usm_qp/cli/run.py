@@ -23,12 +23,13 @@ counted in the run's real-time factor.
 --rerun DIR runs again what the results folder DIR ran (its resolved scenario), into \
 DIR-rerun unless --out says otherwise."""
 EXAMPLES = """\
-  usm-qp run pf_spiral_3d                         # results/pf_spiral_3d/
-  usm-qp run ca_single_tb --viewer --speed 4      # watch it, four times real time
-  usm-qp run tasks/ca_course.toml --resolution hqp --solver proxqp --video
-  usm-qp run station_keeping --set duration_s=20 --set control.dynamic.kp=[2,2,2,1,1,1]
+  usm-qp run pf_spiral_3d                      # into results/pf_spiral_3d/
+  usm-qp run ca_single_tb --viewer --speed 4   # watch it, 4 x real time
+  usm-qp run ca_course --resolution hqp --solver proxqp --video
+  usm-qp run my_scenario.toml --out results/mine
+  usm-qp run drift --set duration_s=20 --set current.velocity=[0.2,0,0]
   usm-qp run pf_spiral_a --format csv --out /tmp/spiral
-  usm-qp run --rerun results/pf_spiral_3d         # the same run again, results/pf_spiral_3d-rerun/
+  usm-qp run --rerun results/pf_spiral_3d      # into results/pf_spiral_3d-rerun
 """
 
 
@@ -95,7 +96,8 @@ def _output(args: argparse.Namespace, name: str) -> Path:
 
 
 def _watched_run(scenario, args: argparse.Namespace, video: Path | None):
-    """Run the scenario with the viewer / video / progress bar asked for."""
+    """Run the scenario with the viewer / video / progress bar asked for; the result, and
+    the simulated time at which the viewer's window was closed (None: it was not)."""
     from usm_qp.scenarios.runner import load_robot, run_scenario
 
     robot = load_robot(scenario)
@@ -114,7 +116,7 @@ def _watched_run(scenario, args: argparse.Namespace, video: Path | None):
         watch.close(finished=False)
         raise
     watch.close(finished=True)
-    return result
+    return result, None if watch.viewer is None else watch.viewer.closed_at
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -132,13 +134,13 @@ def run_command(args: argparse.Namespace) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
         video = Path(tmp) / "video.mp4" if args.video else None
-        result = _watched_run(scenario, args, video)
+        result, closed_at = _watched_run(scenario, args, video)
         write_outputs(result, out, formats=tuple(dict.fromkeys(("npz", *args.format))),
                       extra_files={"video.mp4": video} if video else None,
                       command=getattr(args, "command_line", None))
     print(_summary(scenario.name, result.metrics))
-    if result.log.stopped_by == "viewer":
-        sys.stderr.write(f"usm-qp: viewer closed at t = {result.log.t[-1]:.2f} s; the results "
-                         "hold the run up to then\n")
+    if closed_at is not None:
+        sys.stderr.write(f"usm-qp: viewer closed at t = {closed_at:.2f} s; the results hold "
+                         "the run up to then\n")
     print(f"wrote {out}/: {', '.join(sorted(p.name for p in out.iterdir()))}")
     return 0

@@ -4,10 +4,21 @@ from __future__ import annotations
 
 import argparse
 
+from usm_qp.cli.common import add_subcommand
+
+DESCRIPTION = """\
+One line per scenario shipped with usm-qp: its name, which usm-qp run accepts from any \
+folder, and what it runs. Copy a file (--paths says where) to start your own."""
+EXAMPLES = """\
+  usm-qp scenarios
+  usm-qp scenarios --paths                        # where each file is
+"""
+
 
 def add_parser(sub) -> None:
     """Register the subcommand."""
-    scenarios = sub.add_parser("scenarios", help="list the shipped scenarios (usm-qp run NAME)")
+    scenarios = add_subcommand(sub, "scenarios", "list the shipped scenarios (usm-qp run NAME)",
+                               DESCRIPTION, EXAMPLES)
     scenarios.add_argument("--paths", action="store_true", help="also print each file's path")
     scenarios.set_defaults(func=run)
 

@@ -11,23 +11,24 @@ second, d, point on the first (3), unit normal second -> first (3), point on the
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
+from usm_qp.checks import as_int
 from usm_qp.collision import kernels
-from usm_qp.errors import ModelError
+from usm_qp.errors import ModelError, StateError
 
 
 def check_influence(value, what: str = "influence distance") -> float:
     """The influence distance d_i [m] as a float; ModelError unless positive (inf allowed)."""
-    try:
-        d = float(value)
-    except (TypeError, ValueError):
-        raise ModelError(f"{what} must be a number, got {value!r}") from None
-    if not d > 0.0:  # NaN fails too
+    if type(value) is not float and (not isinstance(value, numbers.Real)
+                                     or isinstance(value, bool | np.bool_)):
+        raise ModelError(f"{what} must be a number, got {value!r}")
+    if not value > 0.0:  # NaN fails too
         raise ModelError(f"{what} must be positive, got {value!r}")
-    return d
+    return float(value)
 
 
 @dataclass(frozen=True)
@@ -126,7 +127,8 @@ class Distances:
         return (self.item(i) for i in range(len(self)))
 
     def item(self, i: int) -> Distance:
-        """Row i as a :class:`Distance`."""
+        """Row i as a :class:`Distance` (0 <= i < len)."""
+        i = as_int(i, "Distances.item: i (a row)", ge=0, lt=len(self), error=StateError)
         return Distance(self.geometries[i], self.obstacles[i], float(self.distance[i]),
                         self.point_robot[i], self.point_obstacle[i], self.normal[i],
                         self.J[i])

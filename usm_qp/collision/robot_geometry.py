@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from usm_qp.checks import as_choice
 from usm_qp.errors import ModelError
 from usm_qp.kinematics import Robot
 
@@ -73,8 +74,8 @@ class RobotColliders:
     @classmethod
     def from_robot(cls, robot, module_shape: ModuleShape = "capsule") -> RobotColliders:
         """CAP points (``robot.cap_names``) and one capsule or cylinder per module."""
-        if module_shape not in ("capsule", "cylinder"):
-            raise ModelError(f"module_shape must be 'capsule' or 'cylinder', not {module_shape!r}")
+        as_choice(module_shape, "RobotColliders: module_shape", ("capsule", "cylinder"),
+                  error=ModelError)
         if not isinstance(robot, Robot):
             raise ModelError(f"RobotColliders: robot must be a usm_qp.Robot, got "
                              f"{type(robot).__name__}")

@@ -132,6 +132,8 @@ def _obstacle_of(model: mujoco.MjModel, geom_id: int) -> str | None:
 
 def load_obstacles(path: str | Path) -> list[Obstacle]:
     """Every obstacle of a scene MJCF, in file order; ModelError naming the file or geom."""
+    if not isinstance(path, str | Path):
+        raise ModelError(f"load_obstacles: path must be a scene file path, got {path!r}")
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"{path}: scene file not found")

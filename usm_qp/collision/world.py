@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import coal
 import numpy as np
 
-from usm_qp.checks import as_float, as_matrix, as_vector
+from usm_qp.checks import as_choice, as_float, as_matrix, as_vector
 from usm_qp.collision import kernels
 from usm_qp.collision.distances import Distance, Distances, check_influence
 from usm_qp.collision.pairs import PairWorkspace
@@ -45,6 +45,15 @@ def _robot(state, what: str) -> Robot:
     return state.robot
 
 
+def _rows_per_index(value, what: str, k: int) -> np.ndarray:
+    """A (k, 3) float matrix: one row per collider index; StateError naming ``what``."""
+    rows = as_matrix(value, what, (None, 3), error=StateError)
+    if len(rows) != k:
+        raise StateError(f"{what} must be {k} x 3 (one row per collider_idx entry), got "
+                         f"{len(rows)} x 3")
+    return rows
+
+
 class World:
     """Static obstacles as Coal shapes, queried against a robot's CAPs and modules.
 
@@ -55,14 +64,20 @@ class World:
 
     def __init__(self, obstacles: list[Obstacle], path: Path | None = None,
                  module_shape: ModuleShape = "capsule", tolerance: float = 1e-9):
+        if path is not None and not isinstance(path, str | Path):
+            raise ModelError(f"World: path must be the scene's file path or None, got "
+                             f"{path!r}")
+        if not isinstance(obstacles, list | tuple):
+            raise ModelError(f"World: obstacles must be a list of Obstacle (see "
+                             f"load_obstacles), got {type(obstacles).__name__}")
         if not obstacles:
             raise ModelError(f"{path or 'world'}: no obstacles")
         if not all(isinstance(o, Obstacle) for o in obstacles):
             raise ModelError("World: obstacles must be a list of Obstacle (see "
                              "load_obstacles), or use World.from_mjcf(path)")
         tolerance = as_float(tolerance, "World: tolerance", gt=0.0, error=ModelError)
-        if module_shape not in ("capsule", "cylinder"):
-            raise ModelError(f"module_shape must be 'capsule' or 'cylinder', not {module_shape!r}")
+        module_shape = as_choice(module_shape, "World: module_shape", ("capsule", "cylinder"),
+                                 error=ModelError)
         self.obstacles = list(obstacles)
         self.path = path
         self.module_shape = module_shape
@@ -138,9 +153,9 @@ class World:
         rc = self.colliders(_robot(state, "World.distances"))
         if names is None:
             return self._all
-        if isinstance(names, str):
+        if isinstance(names, str) or not isinstance(names, list | tuple):
             raise ModelError(f"World.distances: names must be a list of robot geometries, "
-                             f"got the string {names!r}")
+                             f"got {names!r}")
         return np.array(list(dict.fromkeys([rc.collider_index(n) for n in names])),
                         dtype=np.int64)
 
@@ -241,9 +256,8 @@ class World:
                 or idx.max() >= len(rc.names):
             raise StateError(f"World.jacobian_rows: collider_idx must be indices below "
                              f"{len(rc.names)}, got {collider_idx!r}")
-        shape = (idx.size, 3)
-        points = as_matrix(points, "World.jacobian_rows: points", shape, error=StateError)
-        normals = as_matrix(normals, "World.jacobian_rows: normals", shape, error=StateError)
+        points, normals = (_rows_per_index(v, f"World.jacobian_rows: {what}", idx.size)
+                           for v, what in ((points, "points"), (normals, "normals")))
         return kernels.jacobian_rows(points, normals, state.joint_jacobians,
                                      rc.support_mask[idx.astype(np.intp)])
 

@@ -6,7 +6,13 @@ parameter object (``DynamicParams``, ``AllocationParams``, ``AvoidanceParams``, 
 from usm_qp.control.added_mass import BaseInertia, added_mass_table, module_added_mass
 from usm_qp.control.allocation import AllocationParams, AllocationResult, ThrustAllocator
 from usm_qp.control.collision_avoidance import AvoidanceParams, CollisionAvoidanceController
-from usm_qp.control.controllers import Controller, ControlOutput, OpenLoopThrust, StationKeeping
+from usm_qp.control.controllers import (
+    BaseMatrices,
+    Controller,
+    ControlOutput,
+    OpenLoopThrust,
+    StationKeeping,
+)
 from usm_qp.control.dynamic import DynamicController, DynamicParams, PoseLoop, PoseParams
 from usm_qp.control.path_following import ConfigurationParams, PathFollowing
 
@@ -15,6 +21,7 @@ __all__ = [
     "AllocationResult",
     "AvoidanceParams",
     "BaseInertia",
+    "BaseMatrices",
     "CollisionAvoidanceController",
     "ConfigurationParams",
     "ControlOutput",

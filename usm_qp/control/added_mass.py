@@ -81,27 +81,23 @@ class BaseInertia:
             self.joint_ids.append(jid)
             self.levers.append(np.array(dry.lever))
         self.levers = np.array(self.levers)
+        self._lever_y, self._lever_z = self.levers[:, 1:2], self.levers[:, 2:3]
         self.axial = self.table[:, 0] - self.table[:, 1]  # c_i < 0 [kg]
         self.data = self.model.createData()
 
     def matrix(self, q: np.ndarray) -> np.ndarray:
         """M11(q) [kg, kg m, kg m^2] in the base frame, rows/columns [v_b^b; w_b^b].
 
-        It depends on the joint angles q[7:] only (base-frame quantity).
+        It depends on the joint angles q[7:] only (base-frame quantity). The axial row
+        j_i of module i is the base columns of its CM's axial velocity: with the module
+        joint's LOCAL Jacobian [v_o; w] (joint axes, x the module axis) and the CM at
+        lever l, x^T (v_o + w x l) = v_o,x + l_z w_y - l_y w_z (CRBA in the WORLD
+        convention leaves the joint Jacobians in ``data``).
         """
         M = pin.crba(self.model, self.data, q, pin.Convention.WORLD)[:6, :6].copy()
-        oMi = self.data.oMi
-        H = np.array([oMi[j].homogeneous for j in self.joint_ids])  # world from module joint
-        R, base = H[:, :3, :3], oMi[1]
-        centre = H[:, :3, 3] + (R @ self.levers[:, :, None])[:, :, 0] - base.translation
-        # in base axes: module axis x_i and centre p_i; axial row [x_i; p_i x x_i]
-        x = R[:, :, 0] @ base.rotation
-        p = centre @ base.rotation
-        rows = np.empty((len(x), 6))
-        rows[:, :3] = x
-        rows[:, 3] = p[:, 1] * x[:, 2] - p[:, 2] * x[:, 1]
-        rows[:, 4] = p[:, 2] * x[:, 0] - p[:, 0] * x[:, 2]
-        rows[:, 5] = p[:, 0] * x[:, 1] - p[:, 1] * x[:, 0]
+        J = np.array([pin.getJointJacobian(self.model, self.data, j, pin.ReferenceFrame.LOCAL)
+                      for j in self.joint_ids])  # (n_modules, 6, nv)
+        rows = J[:, 0, :6] + self._lever_z * J[:, 4, :6] - self._lever_y * J[:, 5, :6]
         return M + (rows.T * self.axial) @ rows
 
     def added(self, q: np.ndarray) -> np.ndarray:

@@ -49,8 +49,11 @@ from typing import Literal, get_args
 import numpy as np
 from pydantic import PositiveFloat, model_validator
 
+from usm_qp.checks import as_choice, as_float, as_int
+from usm_qp.control.allocation_kernel import damped_allocation, exact_allocation_in_bounds
 from usm_qp.control.saturated_qp import Factors, QPSolveError, saturated_allocation
 from usm_qp.errors import AllocationError, StateError
+from usm_qp.kinematics import Robot
 from usm_qp.params import F, Params
 from usm_qp.solvers import get_backend
 
@@ -93,10 +96,16 @@ class AllocationParams(Params):
     @model_validator(mode="after")
     def _limits(self):
         lo, hi = self.u_min, self.u_max
+        for what, limit in (("u_min", lo), ("u_max", hi)):
+            if limit == ():
+                raise ValueError(f"{what}: give one limit, or one per thruster, not none")
         if isinstance(hi, float) and hi <= 0.0:
             raise ValueError(f"u_max: one limit for every thruster must be > 0, got {hi}")
         if isinstance(hi, tuple) and any(v < 0.0 for v in hi):
             raise ValueError(f"u_max: every thruster's upper limit must be >= 0, got {hi}")
+        if lo is None and isinstance(hi, tuple) and 0.0 in hi:
+            raise ValueError(f"u_max: an upper limit of 0 needs a negative u_min (unset, "
+                             f"u_min = -u_max leaves that thruster no force), got {hi}")
         if lo is not None and np.any(np.asarray(lo) > 0.0):
             raise ValueError(f"u_min: every lower limit must be <= 0, got {lo}")
         if isinstance(lo, tuple) and isinstance(hi, tuple) and len(lo) != len(hi):
@@ -164,6 +173,12 @@ class ThrustAllocator:
         """The allocator of ``params`` for ``robot``: None limits are the robot's
         (``robot.thrust_limits``; u_min None with u_max set: -u_max, within the robot's
         lower limits). Limits outside the robot's raise AllocationError."""
+        if not isinstance(params, AllocationParams):
+            raise AllocationError(f"ThrustAllocator.from_params: params must be an "
+                                  f"AllocationParams, got {type(params).__name__}")
+        if not isinstance(robot, Robot):
+            raise AllocationError(f"ThrustAllocator.from_params: robot must be a usm_qp.Robot, "
+                                  f"got {type(robot).__name__}")
         lower, upper = robot.thrust_limits
         m = len(upper)
         u_max = upper if params.u_max is None else _per_thruster(params.u_max, m, "u_max")
@@ -187,15 +202,12 @@ class ThrustAllocator:
         ``mode`` "zero": it gives no force; "stuck": it keeps giving ``u_stuck`` [N],
         which is subtracted from every demand (the fault is assumed detected at once).
         """
-        if mode not in FAILURE_MODES:
-            raise AllocationError(f"thruster failure mode must be one of "
-                                  f"{', '.join(FAILURE_MODES)}, not {mode!r}")
-        if not (isinstance(index, int | np.integer) and not isinstance(index, bool)
-                and index >= 0 and isinstance(u_stuck, int | float | np.floating)
-                and math.isfinite(u_stuck)):
-            raise AllocationError(f"fail_thruster: need an index >= 0 and a finite force, "
-                                  f"got {index!r}, {u_stuck!r}")
-        self.failed[int(index)] = float(u_stuck) if mode == "stuck" else 0.0
+        mode = as_choice(mode, "fail_thruster: mode", FAILURE_MODES, error=AllocationError)
+        if not isinstance(index, int | np.integer) or isinstance(index, bool) or index < 0:
+            raise AllocationError(f"fail_thruster: need an index >= 0 (0-based), got "
+                                  f"{index!r}")
+        u_stuck = as_float(u_stuck, "fail_thruster: u_stuck [N]", error=AllocationError)
+        self.failed[int(index)] = u_stuck if mode == "stuck" else 0.0
 
     def repair(self) -> None:
         """Every thruster healthy again."""
@@ -207,6 +219,11 @@ class ThrustAllocator:
 
     def limits(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) thrust limits [N] for m thrusters (read-only arrays)."""
+        return self._box_for(as_int(m, "ThrustAllocator.limits: m (thrusters)", ge=1,
+                                    error=AllocationError))
+
+    def _box_for(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`limits` for a trusted m (the T(q) of an allocation)."""
         if self._box is None or len(self._box[0]) != m:
             for what, limit in (("u_max", self.u_max), ("u_min", self.u_min)):
                 if limit.ndim and len(limit) != m:
@@ -221,7 +238,7 @@ class ThrustAllocator:
         return self._box
 
     def _bounds(self, m: int) -> tuple[np.ndarray, np.ndarray]:
-        lb, ub = self.limits(m)
+        lb, ub = self._box_for(m)
         if self.rate_limit is not None and self.u_prev is not None:
             lb = np.maximum(lb, self.u_prev - self.rate_limit)
             ub = np.minimum(ub, self.u_prev + self.rate_limit)
@@ -255,8 +272,16 @@ class ThrustAllocator:
         return tau - weak @ (weak.T @ tau)
 
     def _allocate(self, T: np.ndarray, tau: np.ndarray, lb, ub) -> tuple[np.ndarray, bool]:
+        # compiled fast paths first (allocation_kernel: pinv + clip; the QP's step (a))
+        if not (T.flags.c_contiguous and T.flags.writeable):
+            T = np.array(T)  # one layout for the kernels (a column selection is not C)
+        u = np.empty(T.shape[1])
         if self.method == "pinv":
+            if damped_allocation(T, tau, self.damping, lb, ub, u):
+                return u, False
             return np.clip(self.pinv(T, tau), lb, ub), False
+        if exact_allocation_in_bounds(T, tau, self.min_singular_value, lb, ub, u):
+            return u, False
         return self._qp(T, self._authority(T, tau), lb, ub)
 
     def _allocate_failed(self, T: np.ndarray, tau: np.ndarray, lb, ub):

@@ -39,6 +39,8 @@ reports them.
 
 from __future__ import annotations
 
+import copy
+import math
 import time
 from typing import Literal
 
@@ -47,9 +49,14 @@ from pydantic import model_validator
 
 from usm_qp.checks import as_vector
 from usm_qp.collision import World
-from usm_qp.control.added_mass import BaseInertia
 from usm_qp.control.allocation import ThrustAllocator
-from usm_qp.control.controllers import Controller, ControlOutput, check_allocator, check_robot
+from usm_qp.control.controllers import (
+    BaseMatrices,
+    Controller,
+    ControlOutput,
+    check_allocator,
+    check_robot,
+)
 from usm_qp.control.deadlock import DeadlockMonitor, EscapePlanner
 from usm_qp.control.dynamic import DynamicController
 from usm_qp.errors import ControlError
@@ -64,8 +71,15 @@ from usm_qp.tasks import (
     JointLimits,
     JointPosture,
     JointsOnly,
+    LinearInequality,
+    TaskKind,
 )
-from usm_qp.tasks.collision_avoidance import CollisionAvoidance, VelocityDamper, directional_task
+from usm_qp.tasks.collision_avoidance import (
+    CollisionAvoidance,
+    VelocityDamper,
+    WorldQuery,
+    directional_task,
+)
 from usm_qp.tasks.self_collision import SelfCollision
 
 AvoidanceForm = Literal["tasks", "damper"]
@@ -148,6 +162,15 @@ class AvoidanceParams(Params):
         return max(self.ca_gain, 1e-3) * (self.influence_distance - self.safety_distance)
 
 
+_NO_ACCELERATION = np.zeros(6)  # V_dot_r of eq. 3.7: the references change tick by tick
+_NO_ACCELERATION.setflags(write=False)
+
+
+def _norm(v: np.ndarray) -> float:
+    """||v|| of a small vector (np.linalg.norm's sqrt(v . v), without its overhead)."""
+    return math.sqrt(v @ v)
+
+
 def rear_points(robot: Robot, world) -> set[str]:
     """The robot geometries behind the base: those carried by the joints of the kinematic
     chain from the base to the ``rear`` frame (the thesis' "rear problem", 4.2.1)."""
@@ -187,7 +210,8 @@ class CollisionAvoidanceController(Controller):
         self.params = p = params or AvoidanceParams()
         self.form = p.form or ("tasks" if isinstance(resolution, SRMTP) else "damper")
         self.points = self._points()
-        self.inertia = BaseInertia(robot)
+        self.matrices = BaseMatrices(robot, owner="CollisionAvoidanceController")
+        self.inertia = self.matrices.inertia
         self.joint_ref: np.ndarray | None = None  # from the first q seen (the initial joints)
         self.reached_at: float | None = None  # when the goal was reached [s]
         self.monitor = DeadlockMonitor(p.deadlock_time, p.deadlock_progress)
@@ -197,9 +221,9 @@ class CollisionAvoidanceController(Controller):
         self.subgoal: np.ndarray | None = None  # the escape sub-goal being steered to
         self._escape_since = 0.0
         self._state = None  # one KinematicState, updated in place each tick
-        self._split = (0.0, 0.0)
+        self.collision_s = 0.0  # [s] the last tick's collision queries (timed here)
         self.ca_tasks: list[CollisionAvoidance] = []  # the tasks form's switched CA tasks
-        self.collision_tasks: list = []  # the tasks that query the World (timing split)
+        self.queries: list = []  # the tick's collision queries, run first and timed
         self.directional = directional_task(robot, "end_effector", self.goal,
                                             gain=p.directional_gain)
         self.orientation = FrameOrientation(robot, "base", np.eye(3), gain=p.orientation_gain,
@@ -229,18 +253,22 @@ class CollisionAvoidanceController(Controller):
                                     influence=p.influence_distance, safety=p.safety_distance,
                                     gain=p.damper_rate)
             limits = BaseVelocityLimits(self.robot, p.base_speed_limit, p.base_rate_limit)
-            self.collision_tasks = [damper]
+            self.queries = [damper.query.at]
             level = [damper, JointLimits(self.robot, gain=1.0), limits]
-        else:
+        else:  # one World query for every CA task (their nearest obstacles)
+            query = WorldQuery(self.world, self.points)
             self.ca_tasks = [CollisionAvoidance(self.world, point, self._radius(point),
-                                                p.ca_gain, self.goal) for point in self.points]
-            self.collision_tasks = list(self.ca_tasks)
+                                                p.ca_gain, self.goal, query=query)
+                             for point in self.points]
+            self.queries = [query.at]
             rear = rear_points(self.robot, self.world) if p.rear_joints_only else set()
             level = [JointsOnly(t) if t.geometry in rear else t for t in self.ca_tasks]
         if p.self_collision:
-            level.append(SelfCollision(self.robot, safety=p.self_safety,
-                                       influence=p.self_influence, gain=p.self_gain,
-                                       form="damper" if self.form == "damper" else "switched"))
+            task = SelfCollision(self.robot, safety=p.self_safety, influence=p.self_influence,
+                                 gain=p.self_gain,
+                                 form="damper" if self.form == "damper" else "switched")
+            self.queries.append(task.distances)
+            level.append(task)
         return level
 
     def _radius(self, point: str) -> float:
@@ -256,10 +284,10 @@ class CollisionAvoidanceController(Controller):
     def _watch(self, state, t: float, dt: float) -> None:
         """Deadlock detection and escape: steer tau_D to a sub-goal beside the obstacle."""
         p_e = state.position("end_effector")
-        to_goal = float(np.linalg.norm(p_e - self.goal))
+        to_goal = _norm(p_e - self.goal)
         if self.subgoal is not None:
             self.escape_time += dt
-            if (np.linalg.norm(p_e - self.subgoal) < self.params.goal_tolerance
+            if (_norm(p_e - self.subgoal) < self.params.goal_tolerance
                     or t - self._escape_since > self.params.escape_timeout):
                 self.subgoal = None
                 self._set_target(self.goal)
@@ -279,26 +307,29 @@ class CollisionAvoidanceController(Controller):
         """Cap the directional rate; face the target with zero roll."""
         p = self.params
         target = self.goal if self.subgoal is None else self.subgoal
-        sigma = float(np.linalg.norm(state.position("end_effector") - target))
+        sigma = _norm(state.position("end_effector") - target)
         self.directional.gain[:] = min(p.directional_gain, p.cruise_speed / max(sigma, 1e-9))
         heading = target - state.position("base")
-        if np.linalg.norm(heading) > 1e-6:
-            self.orientation.set_target(desired_rotation(heading))
+        if _norm(heading) > 1e-6:
+            # desired_rotation builds a rotation (eq. 4.4): set, not re-validated per tick
+            self.orientation.target = desired_rotation(heading)
 
     def reference(self, state, t: float, dt: float) -> np.ndarray:
         """zeta_r [m/s, rad/s] at time t [s]: deadlock watch, targets, stack, resolution.
 
-        Also records the goal's arrival (``reached_at``); the kinematic part of
-        :meth:`__call__`, usable on its own in a kinematic loop.
+        The tick's collision queries (one World query for every CA task or damper, and
+        the self-collision pairs) run first, timed (``collision_s``); the tasks then read
+        their result. Also records the goal's arrival (``reached_at``); the kinematic part
+        of :meth:`__call__`, usable on its own in a kinematic loop.
         """
-        t0 = time.perf_counter()
         self._watch(state, t, dt)
         self._update_targets(state)
-        levels = self.stack.evaluate(state)
-        solution = self.resolution.solve_levels(levels)
-        queries = sum(task.query_s for task in self.collision_tasks)
-        self._split = (queries, time.perf_counter() - t0 - queries)  # [s] World, the rest
-        if self.reached_at is None and np.linalg.norm(
+        t0 = time.perf_counter()
+        for query in self.queries:
+            query(state)
+        self.collision_s = time.perf_counter() - t0
+        solution = self.resolution.solve_levels(self.stack.evaluate(state))
+        if self.reached_at is None and _norm(
                 state.position("end_effector") - self.goal) < self.params.goal_tolerance:
             self.reached_at = t
             self.done = self.params.stop_at_goal
@@ -307,23 +338,42 @@ class CollisionAvoidanceController(Controller):
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         t0 = time.perf_counter()
         state = self._state = self.robot.state(q, out=self._state)
-        T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
+        T, M11 = self.matrices.at(q, state)
         t1 = time.perf_counter()
         if self.joint_ref is None:
             self.joint_ref = np.array(q[7:], dtype=float)
         zeta_r = self.reference(state, t, dt)
         V_r = zeta_r[:6]
-        self.joint_ref = np.clip(self.joint_ref + zeta_r[6:] * dt,
-                                 self.robot.joint_lower, self.robot.joint_upper)
-        tau_c = self.dynamic.wrench(M11, zeta[:6], V_r, np.zeros(6), dt)
+        joint_ref = self.joint_ref + zeta_r[6:] * dt  # clipped to the joint limits
+        self.joint_ref = np.minimum(np.maximum(joint_ref, self.robot.joint_lower, out=joint_ref),
+                                    self.robot.joint_upper, out=joint_ref)
+        tau_c = self.dynamic.wrench(M11, zeta[:6], V_r, _NO_ACCELERATION, dt)
         t2 = time.perf_counter()
         result = self.allocator.allocate(T, tau_c)
         t3 = time.perf_counter()
-        collision = self._split[0]  # the collision tasks' World queries (Coal and rows)
+        collision = self.collision_s  # the World (and self-collision) queries
         timing = {"kinematics": t1 - t0, "collision": collision,
                   "solve": t2 - t1 - collision, "allocation": t3 - t2}
         return ControlOutput(thrust=result.u, joint_ref=self.joint_ref.copy(), V_r=V_r,
                              tau_c=tau_c, allocation=result, timing=timing)
+
+    def _shared(self) -> tuple:
+        pairs = tuple(task.pairs for level in self.stack.levels for task in level
+                      if isinstance(task, SelfCollision))  # Coal workspaces, like the world's
+        return (*super()._shared(), self.world, *pairs)
+
+    def warm_up(self, q, zeta, t: float, dt: float) -> None:
+        """:meth:`Controller.warm_up`, and, for a QP resolution on a stack with inequality
+        rows, a copy of the resolution on a one-row stack whose QP binds (the kernels of
+        a level's QP, which the first tick may not reach)."""
+        super().warm_up(q, zeta, t, dt)
+        inequalities = any(task.kind is not TaskKind.EQUALITY for level in self.stack.levels
+                           for task in level)
+        if inequalities and not isinstance(self.resolution, SRMTP):
+            row = np.zeros((1, self.robot.nv))
+            row[0, 0] = -1.0  # surge >= 1 m/s: the zero candidate violates it
+            stack = Stack([LinearInequality(row, np.array([-1.0]), name="warm_up")])
+            copy.deepcopy(self.resolution).solve(stack, None)
 
     def diagnostics(self) -> dict:
         """Resolution and allocator diagnostics, the goal's arrival, the deadlocks and

@@ -10,6 +10,9 @@ base class):
   reached); the closed loop then stops;
 * ``allocator``: the :class:`~usm_qp.control.allocation.ThrustAllocator` that thruster
   faults are reported to (None for a controller without one);
+* ``warm_up(q, zeta, t, dt)`` (optional): load or compile the compiled kernels its ticks
+  will call, leaving the controller as it was; the closed loop calls it before its timed
+  loop, so no compilation lands in a run's timings;
 * ``diagnostics() -> dict``: everything a run's metrics read from the controller, as
   plain JSON-ready values: the resolution's ``diagnostics()`` under ``"resolution"``,
   the allocator's under ``"allocation"`` (each present when the controller has one), and
@@ -19,6 +22,7 @@ base class):
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
@@ -70,6 +74,23 @@ class Controller:
     def __call__(self, q, zeta, t: float, dt: float) -> ControlOutput:
         raise NotImplementedError
 
+    def _shared(self) -> tuple:
+        """What a warm-up copy shares with this controller instead of copying it: the
+        robot model (read only) and, in subclasses, the world (its queries keep no
+        result between calls)."""
+        robot = getattr(self, "robot", None)
+        return () if robot is None else (robot,)
+
+    def warm_up(self, q, zeta, t: float, dt: float) -> None:
+        """Compile (or load from the cache) the kernels of a tick before the run: one
+        tick of a copy of this controller at (q, zeta, t), which leaves this one (its
+        integrators, references, warm starts) untouched."""
+        try:
+            probe = copy.deepcopy(self, {id(obj): obj for obj in self._shared()})
+        except (TypeError, RuntimeError, copy.Error):  # e.g. an object that cannot be copied
+            return  # no warm-up: the first tick compiles, only its timing suffers
+        probe(q, zeta, t, dt)
+
     def diagnostics(self) -> dict:
         """What the run's metrics read: the resolution's and allocator's diagnostics."""
         out = {}
@@ -94,6 +115,41 @@ def check_allocator(allocator, owner: str) -> ThrustAllocator:
         raise ControlError(f"{owner}: allocator must be a ThrustAllocator, got "
                            f"{type(allocator).__name__}")
     return allocator
+
+
+class BaseMatrices:
+    """T(q) (thesis eq. 3.10-3.12) and M11(q) (eq. 3.6, added mass included) of a robot.
+
+    Both are base-frame quantities that depend on the joint angles q[7:] only, so
+    :meth:`at` computes them again only when some joint has moved more than
+    ``reuse_tol`` [rad] since they were last computed; ``reuse_tol = 0`` recomputes
+    whenever the joints changed at all (to the bit), which keeps a controller's commands
+    exactly those of a computation every tick.
+    """
+
+    def __init__(self, robot: Robot, reuse_tol: float = 0.0, owner: str = "BaseMatrices"):
+        self.inertia = BaseInertia(robot)
+        self.reuse_tol = as_float(reuse_tol, f"{owner}: reuse_tol [rad]", ge=0.0,
+                                  error=ControlError)
+        self._joints: np.ndarray | None = None  # the joints T and M11 were computed at
+        self._T = self._M11 = None
+
+    def fresh(self, q: np.ndarray) -> bool:
+        """Whether T and M11 of the last computation hold for q (joints within tol)."""
+        joints = self._joints
+        return joints is not None and float(np.max(np.abs(q[7:] - joints))) <= self.reuse_tol
+
+    @property
+    def last(self) -> tuple[np.ndarray, np.ndarray]:
+        """(T, M11) of the last computation."""
+        return self._T, self._M11
+
+    def at(self, q: np.ndarray, state) -> tuple[np.ndarray, np.ndarray]:
+        """(T, M11) at q, ``state`` the KinematicState of q (read only when recomputing)."""
+        if not self.fresh(q):
+            self._T, self._M11 = state.thruster_matrix(), self.inertia.matrix(q)
+            self._joints = np.array(q[7:])
+        return self._T, self._M11
 
 
 class OpenLoopThrust(Controller):
@@ -137,25 +193,23 @@ class StationKeeping(Controller):
         self.allocator = check_allocator(allocator, "StationKeeping")
         self.joint_ref = as_vector(joint_ref, "StationKeeping: joint_ref [rad]",
                                    robot.n_joints, error=ControlError)
-        self.inertia = BaseInertia(robot)
-        self.reuse_tol = as_float(reuse_tol, "StationKeeping: reuse_tol [rad]", ge=0.0,
-                                  error=ControlError)
+        self.matrices = BaseMatrices(robot, reuse_tol, "StationKeeping")
+        self.inertia, self.reuse_tol = self.matrices.inertia, self.matrices.reuse_tol
         base_frame = robot.model.frames[robot.frame_id("base")]
         if base_frame.parentJoint != 1:
             raise ModelError("the 'base' site must sit on the root (free-joint) body")
         self._base_in_root = pin.SE3(base_frame.placement)
-        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._V_r_prev: np.ndarray | None = None
         self._state = None  # one KinematicState, updated in place each tick
 
     def _kinematics(self, q) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
-        """T(q), M11(q) and the base placement, reusing T and M11 within ``reuse_tol``."""
-        cache = self._cache
-        if cache is not None and np.max(np.abs(q[7:] - cache[0])) <= self.reuse_tol:
-            return cache[1], cache[2], pin.XYZQUATToSE3(q[:7]) * self._base_in_root
+        """T(q), M11(q) and the base placement, reusing T and M11 within ``reuse_tol``
+        (then the base pose comes straight from q, no kinematics)."""
+        if self.matrices.fresh(q):
+            T, M11 = self.matrices.last
+            return T, M11, pin.XYZQUATToSE3(q[:7]) * self._base_in_root
         state = self._state = self.robot.state(q, out=self._state)
-        T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
-        self._cache = (np.array(q[7:]), T, M11)
+        T, M11 = self.matrices.at(q, state)
         return T, M11, state.se3("base")
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:

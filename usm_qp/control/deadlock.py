@@ -16,6 +16,7 @@ is reached or ``timeout`` [s] has passed, then returns to the goal.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,7 +54,7 @@ class DeadlockMonitor:
 
     def update(self, distance: float, t: float) -> bool:
         """Feed the distance to the goal [m] at time t [s]; True when deadlocked."""
-        if distance < self.checkpoint - self.progress or not np.isfinite(self.checkpoint):
+        if distance < self.checkpoint - self.progress or not math.isfinite(self.checkpoint):
             self.reset(distance, t)
             return False
         if self.window > 0 and t - self.since > self.window:

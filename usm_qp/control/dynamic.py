@@ -103,8 +103,10 @@ class DynamicController:
                      dt: float) -> np.ndarray:
         """a^b of eq. 3.7 [m/s^2, rad/s^2]; integrates V_r - V over dt [s]."""
         error = V_r - V
-        self.integral = np.clip(self.integral + error * dt, -self.integral_limit,
-                                self.integral_limit)
+        integral = self.integral + error * dt  # clipped to +-integral_limit (np.clip's
+        limit = self.integral_limit  # min(max(x, -l), l), without its wrapper's cost)
+        self.integral = np.minimum(np.maximum(integral, -limit, out=integral), limit,
+                                   out=integral)
         return V_r_dot + self.kp * error + self.ki * self.integral
 
     def wrench(self, M11: np.ndarray, V: np.ndarray, V_r: np.ndarray, V_r_dot: np.ndarray,

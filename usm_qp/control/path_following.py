@@ -21,9 +21,14 @@ import time
 
 import numpy as np
 
-from usm_qp.control.added_mass import BaseInertia
 from usm_qp.control.allocation import ThrustAllocator
-from usm_qp.control.controllers import Controller, ControlOutput, check_allocator, check_robot
+from usm_qp.control.controllers import (
+    BaseMatrices,
+    Controller,
+    ControlOutput,
+    check_allocator,
+    check_robot,
+)
 from usm_qp.control.dynamic import DynamicController
 from usm_qp.errors import ControlError
 from usm_qp.guidance import LineOfSightGuidance, end_references
@@ -32,6 +37,9 @@ from usm_qp.params import F, Params
 from usm_qp.resolutions import Resolution
 from usm_qp.stack import Stack
 from usm_qp.tasks import FramePosition, JointPosture, JointsOnly
+
+_NO_ACCELERATION = np.zeros(6)  # V_dot_r of eq. 3.7 (the WLOS reference's is not modelled)
+_NO_ACCELERATION.setflags(write=False)
 
 
 class ConfigurationParams(Params):
@@ -52,11 +60,14 @@ class PathFollowing(Controller):
     """WLOS path following with an optional configuration controller (thesis fig. 4.1).
 
     ``configuration`` None: the configuration controller is off (joints held).
+    ``reuse_tol`` [rad]: T(q) and M11(q) are recomputed only when some joint has moved
+    more than this (:class:`~usm_qp.control.controllers.BaseMatrices`; 0: whenever the
+    joints changed).
     """
 
     def __init__(self, robot: Robot, guidance: LineOfSightGuidance, dynamic: DynamicController,
                  allocator: ThrustAllocator, resolution: Resolution | None = None,
-                 configuration: ConfigurationParams | None = None):
+                 configuration: ConfigurationParams | None = None, reuse_tol: float = 0.0):
         if not isinstance(guidance, LineOfSightGuidance):
             raise ControlError(f"PathFollowing: guidance must be a LineOfSightGuidance, got "
                                f"{type(guidance).__name__}")
@@ -78,7 +89,8 @@ class PathFollowing(Controller):
         self.allocator = check_allocator(allocator, "PathFollowing")
         self.resolution = resolution
         self.configuration = configuration
-        self.inertia = BaseInertia(robot)
+        self.matrices = BaseMatrices(robot, reuse_tol, "PathFollowing")
+        self.inertia = self.matrices.inertia
         self.joint_ref: np.ndarray | None = None  # from the first q seen (the initial joints)
         self.last_guidance = None
         self._state = None  # one KinematicState, updated in place each tick
@@ -106,25 +118,26 @@ class PathFollowing(Controller):
         p_b, R_b = state.position("base"), state.rotation("base")
         p_f, p_r = end_references(p_b, R_b, v_los, self.configuration.curve_factor,
                                   self.front_length, self.rear_length)
-        self.front.set_target(p_f)
-        self.rear.set_target(p_r)
+        # end_references computes finite points (eq. 4.7-4.9): set, not re-validated
+        self.front.desired, self.rear.desired = p_f, p_r
         qdot = self.resolution.solve(self.stack, state).zeta[6:]
-        self.joint_ref = np.clip(self.joint_ref + qdot * dt, self.robot.joint_lower,
-                                 self.robot.joint_upper)
+        joint_ref = self.joint_ref + qdot * dt  # clipped to the joint limits
+        self.joint_ref = np.minimum(np.maximum(joint_ref, self.robot.joint_lower, out=joint_ref),
+                                    self.robot.joint_upper, out=joint_ref)
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         t0 = time.perf_counter()
         state = self._state = self.robot.state(q, out=self._state)
         if self.joint_ref is None:  # hold the initial joint angles (straight with CC off)
             self.joint_ref = np.array(q[7:], dtype=float)
-        T, M11 = state.thruster_matrix(), self.inertia.matrix(q)
+        T, M11 = self.matrices.at(q, state)
         t1 = time.perf_counter()
         g = self.guidance.update(state.position("base"), state.rotation("base"))
         self.last_guidance = g
         self.done = self.guidance.params.stop_at_end and g.finished
         if self.configuration is not None:
             self._configuration_step(state, g.v_los, dt)
-        tau_c = self.dynamic.wrench(M11, zeta[:6], g.V_ref, np.zeros(6), dt)
+        tau_c = self.dynamic.wrench(M11, zeta[:6], g.V_ref, _NO_ACCELERATION, dt)
         t2 = time.perf_counter()
         result = self.allocator.allocate(T, tau_c)
         t3 = time.perf_counter()

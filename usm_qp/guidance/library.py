@@ -113,6 +113,8 @@ class PathParams(Params):
 
     def points(self, start_depth: float) -> np.ndarray:
         """The waypoints (N x 3) [m]; a planar spiral runs at ``start_depth`` [m]."""
+        start_depth = as_float(start_depth, "PathParams.points: start_depth [m]",
+                               error=GuidanceError)
         if self.path == "waypoint_course":
             return waypoint_course(self.course_depth)
         if self.path == "spiral":

@@ -18,17 +18,21 @@ lists the segments in ``clamped``.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from usm_qp.checks import as_float
 from usm_qp.errors import GuidanceError
 from usm_qp.guidance.path import WaypointPath
 from usm_qp.params import F, Params
 
 UPRIGHT_ROLL = np.pi  # thesis 4.1.1: zero roll for a z-down body in a z-up world
+_R_UPRIGHT = pin.utils.rotate("x", UPRIGHT_ROLL)  # R_x(pi) of eq. 4.4
+_R_UPRIGHT.setflags(write=False)
 
 
 class GuidanceParams(Params):
@@ -51,6 +55,13 @@ class GuidanceWarning(UserWarning):
     """The guidance changed a parameter it was given (a clamped switch distance)."""
 
 
+def _path(path, what: str) -> WaypointPath:
+    """``path`` if it is a WaypointPath, else a GuidanceError naming ``what``."""
+    if not isinstance(path, WaypointPath):
+        raise GuidanceError(f"{what}: path must be a WaypointPath, got {type(path).__name__}")
+    return path
+
+
 def switch_distance_bounds(path: WaypointPath) -> np.ndarray:
     """Per segment k, the bound b_k [m] on one switch distance s for every segment: with
     s < b_k segment k is not skipped (inf for the last segment, which never switches).
@@ -61,7 +72,7 @@ def switch_distance_bounds(path: WaypointPath) -> np.ndarray:
     position on it is -s cos theta_k, and leaves it at L_k - s. A turn sharper than
     90 deg thus needs a longer segment after it.
     """
-    lengths = path.segment_lengths
+    lengths = _path(path, "switch_distance_bounds").segment_lengths
     n = np.diff(path.waypoints, axis=0) / lengths[:, None]
     cos_turn = np.r_[1.0, np.sum(n[1:] * n[:-1], axis=1)]  # cos theta_k, k = 0..S-1
     bounds = lengths / (1.0 + np.maximum(0.0, -cos_turn))
@@ -77,7 +88,9 @@ def segment_switch_distances(path: WaypointPath, switch_distance: float
     segment's b_(k+1) too. Segment k is then followed for a while: it is entered with the
     base s_(k-1) |cos theta_k| along it (only for theta_k > 90 deg) and left at
     L_k - s_k, and s_k + s_(k-1) max(0, -cos theta_k) <= CLAMP_FRACTION L_k < L_k."""
-    bounds = switch_distance_bounds(path)
+    bounds = switch_distance_bounds(_path(path, "segment_switch_distances"))
+    switch_distance = as_float(switch_distance, "segment_switch_distances: switch_distance",
+                               ge=0.0, error=GuidanceError)
     n = np.diff(path.waypoints, axis=0) / path.segment_lengths[:, None]
     sharp_next = np.r_[np.sum(n[1:] * n[:-1], axis=1) < 0.0, False]  # theta_(k+1) > 90
     next_bound = np.where(sharp_next, np.r_[bounds[1:], np.inf], np.inf)
@@ -110,7 +123,7 @@ def desired_rotation(v_los: np.ndarray) -> np.ndarray:
     After the roll of pi about the inertial x axis, psi is the angle of v_LOS projected
     onto the new xy plane, and theta the angle between the twice-rotated x axis and v_LOS.
     """
-    R_x = pin.utils.rotate("x", UPRIGHT_ROLL)
+    R_x = _R_UPRIGHT
     v1 = R_x.T @ v_los
     psi = np.arctan2(v1[1], v1[0])
     theta = np.arctan2(-v1[2], np.hypot(v1[0], v1[1]))
@@ -151,6 +164,8 @@ class LineOfSightGuidance:
         self.path = path
         s = self.params.switch_distance
         self.switch_distances, self.clamped = segment_switch_distances(path, s)
+        # (a, n, length) per segment: the path is frozen, so once, not every tick
+        self._segments = [path.segment(k) for k in range(path.n_segments)]
         if self.clamped:
             warnings.warn(_clamp_warning(path, s, self.clamped, self.switch_distances),
                           GuidanceWarning, stacklevel=2)
@@ -163,9 +178,9 @@ class LineOfSightGuidance:
     def _advance(self, p_base: np.ndarray) -> float:
         """Switch segments per the module rule; return the along-track position [m]."""
         while True:
-            a, n, length = self.path.segment(self.segment)
+            a, n, length = self._segments[self.segment]
             along = float((p_base - a) @ n)
-            last = self.segment == self.path.n_segments - 1
+            last = self.segment == len(self._segments) - 1
             if last or along < length - self.switch_distances[self.segment]:
                 return along
             self.segment += 1
@@ -174,12 +189,13 @@ class LineOfSightGuidance:
         """Guidance for the base at position p_base (world) with orientation R_b^I."""
         p_base = np.asarray(p_base, dtype=float)
         along = self._advance(p_base)
-        a, n, length = self.path.segment(self.segment)
+        a, n, length = self._segments[self.segment]
         v = los_vector(p_base, a, n, self.params.lookahead)
         R_d = desired_rotation(v)
         omega = self.params.attitude_gain * pin.log3(R_base.T @ R_d)
-        V_ref = np.r_[self.params.surge_speed, 0.0, 0.0, omega]
-        last = self.segment == self.path.n_segments - 1
+        V_ref = np.concatenate(((self.params.surge_speed, 0.0, 0.0), omega))
+        last = self.segment == len(self._segments) - 1
         rel = a - p_base
-        cross = float(np.linalg.norm(rel - (rel @ n) * n))
+        d = rel - (rel @ n) * n
+        cross = math.sqrt(d @ d)  # |d| (np.linalg.norm's sqrt(d . d), without its overhead)
         return GuidanceOutput(V_ref, R_d, v, self.segment, cross, last and along >= length)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usm_qp.checks import as_matrix
+from usm_qp.checks import as_matrix, as_vector
 from usm_qp.errors import GuidanceError
 
 MIN_SEGMENT_LENGTH = 1e-6  # [m]; shorter segments are repeated waypoints
@@ -51,7 +51,8 @@ class WaypointPath:
 
     def segment(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
         """Start point a, unit direction n and length of segment k (the line l = a + c n)."""
-        if not (isinstance(k, int | np.integer) and 0 <= k < len(self.waypoints) - 1):
+        if not (isinstance(k, int | np.integer) and not isinstance(k, bool)
+                and 0 <= k < len(self.waypoints) - 1):
             raise GuidanceError(f"segment: k must be an integer in 0..{self.n_segments - 1}, "
                                 f"got {k!r}")
         a, b = self.waypoints[k], self.waypoints[k + 1]
@@ -60,12 +61,16 @@ class WaypointPath:
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """Shortest distance [m] from each point (M x 3, or one point) to the polyline."""
-        p = np.atleast_2d(as_matrix(np.atleast_2d(points), "distance: points", (None, 3),
-                                    error=GuidanceError))
+        try:
+            one = np.ndim(points) <= 1  # one point (or something that is no matrix)
+        except ValueError:  # a ragged nest: as_matrix says so
+            one = False
+        p = as_vector(points, "distance: points (one point)", 3, error=GuidanceError)[None] \
+            if one else as_matrix(points, "distance: points", (None, 3), error=GuidanceError)
         a = self.waypoints[:-1]  # (S, 3)
         d = np.diff(self.waypoints, axis=0)
         rel = p[:, None, :] - a[None, :, :]  # (M, S, 3)
         t = np.clip(np.einsum("msk,sk->ms", rel, d) / np.einsum("sk,sk->s", d, d), 0.0, 1.0)
         closest = a[None] + t[..., None] * d[None]
         dist = np.linalg.norm(p[:, None, :] - closest, axis=2).min(axis=1)
-        return dist if np.ndim(points) > 1 else dist[0]
+        return dist[0] if one else dist

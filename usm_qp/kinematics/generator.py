@@ -34,6 +34,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from usm_qp.checks import as_choice, as_float, as_int, as_name, as_vector
 from usm_qp.errors import ModelError
 
 # quaternions (w x y z) that turn a site's x axis onto the thrust axis
@@ -82,20 +85,50 @@ class USMSpec:
     module_rgba: str = "0.95 0.75 0.1 1"  # colour of the module geoms
 
     def __post_init__(self) -> None:
-        n = len(self.lengths)
-        if n < 2 or not all(v > 0.0 for v in self.lengths):
-            raise ModelError(f"{self.name}: need at least 2 modules of positive length")
-        if not 0 <= self.centre < n:
-            raise ModelError(f"{self.name}: centre must be a module index 0..{n - 1}")
-        if len(self.joint_axes) != n - 1 or set(self.joint_axes) - set(JOINT_AXIS):
-            raise ModelError(f"{self.name}: joint_axes needs {n - 1} letters Y or Z")
-        for what, values in (("radius", self.radius), ("volumes", self.volumes),
-                             ("masses", self.masses)):
-            if isinstance(values, tuple) and (len(values) != n or min(values) <= 0.0):
-                raise ModelError(f"{self.name}: {what} needs {n} positive numbers")
+        name = as_name(self.name, "USMSpec: name", error=ModelError)
+        if set(name) & set('<>&"\''):
+            raise ModelError(f"USMSpec: name {name!r} must not hold XML markup (< > & quotes)")
+        what = f"USMSpec {name!r}:"
+        lengths = as_vector(self.lengths, f"{what} lengths [m]", error=ModelError)
+        n = len(lengths)
+        if n < 2 or not (lengths > 0.0).all():
+            raise ModelError(f"{what} lengths: need at least 2 modules of positive length, "
+                             f"got {self.lengths!r}")
+        object.__setattr__(self, "lengths", tuple(lengths.tolist()))
+        as_int(self.centre, f"{what} centre (the base: an index into lengths)", ge=0, lt=n,
+               error=ModelError)
+        if not isinstance(self.joint_axes, str) or len(self.joint_axes) != n - 1 \
+                or set(self.joint_axes) - set(JOINT_AXIS):
+            raise ModelError(f"{what} joint_axes needs {n - 1} letters Y or Z (one per joint "
+                             f"between the {n} modules of lengths), got {self.joint_axes!r}")
+        for field_name in ("radius", "volumes", "masses"):
+            self._check_per_module(field_name, n, what)
+        for field_name, low in (("joint_limit", 0.0), ("rho", 0.0)):
+            as_float(getattr(self, field_name), f"{what} {field_name}", gt=low,
+                     le=math.pi if field_name == "joint_limit" else None, error=ModelError)
+        for field_name in ("servo_kp", "servo_kv", "joint_damping", "armature"):
+            as_float(getattr(self, field_name), f"{what} {field_name}", ge=0.0,
+                     error=ModelError)
+        if isinstance(self.thrusters, str) or not isinstance(self.thrusters, list | tuple):
+            raise ModelError(f"{what} thrusters must be a list of ThrusterSpec, got "
+                             f"{self.thrusters!r}")
+        object.__setattr__(self, "thrusters", tuple(self.thrusters))
         for j, t in enumerate(self.thrusters, start=1):
-            if not 0 <= t.module < n or t.axis not in AXIS_QUAT or not t.lower < 0.0 < t.upper:
-                raise ModelError(f"{self.name}: thruster {j}: bad module, axis or limits")
+            _check_thruster(t, n, f"{what} thruster {j}:")
+
+    def _check_per_module(self, field_name: str, n: int, what: str) -> None:
+        """``radius`` (one number or n), ``volumes`` and ``masses`` (None or n): > 0."""
+        value = getattr(self, field_name)
+        if value is None and field_name != "radius":
+            return
+        if field_name == "radius" and not isinstance(value, list | tuple | np.ndarray):
+            as_float(value, f"{what} radius [m]", gt=0.0, error=ModelError)
+            return
+        v = as_vector(value, f"{what} {field_name}", error=ModelError)
+        if len(v) != n or not (v > 0.0).all():
+            raise ModelError(f"{what} {field_name} needs {n} positive numbers (one per module "
+                             f"of lengths), got {value!r}")
+        object.__setattr__(self, field_name, tuple(v.tolist()))
 
     def radius_of(self, i: int) -> float:
         return self.radius[i] if isinstance(self.radius, tuple) else self.radius
@@ -117,6 +150,17 @@ class USMSpec:
     def written_volume(self, i: int) -> float:
         """The volume written: mass / rho for a neutral robot (so rho V is the mass)."""
         return self.mass(i) / self.rho if self.masses is None else self.volume(i)
+
+
+def _check_thruster(t, n: int, what: str) -> None:
+    """A ThrusterSpec on one of n modules: position (3), a known axis, lower < 0 < upper."""
+    if not isinstance(t, ThrusterSpec):
+        raise ModelError(f"{what} must be a ThrusterSpec, got {t!r}")
+    as_int(t.module, f"{what} module", ge=0, lt=n, error=ModelError)
+    as_vector(t.position, f"{what} position [m]", 3, error=ModelError)
+    as_choice(t.axis, f"{what} axis", AXIS_QUAT, error=ModelError)
+    as_float(t.lower, f"{what} lower [N]", lt=0.0, error=ModelError)
+    as_float(t.upper, f"{what} upper [N]", gt=0.0, error=ModelError)
 
 
 def fmt(*values: float) -> str:
@@ -232,6 +276,8 @@ def custom_xml(spec: USMSpec) -> list[str]:
 
 def usm_xml(spec: USMSpec) -> str:
     """The MJCF text of ``spec``."""
+    if not isinstance(spec, USMSpec):
+        raise ModelError(f"usm_xml: spec must be a USMSpec, got {type(spec).__name__}")
     lim, c = fmt(-spec.joint_limit, spec.joint_limit), spec.centre
     head = f"""<!-- Generated by {spec.source}: edit the table there, not this file. -->
 <mujoco model="{spec.name}">

@@ -21,7 +21,9 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from usm_qp.checks import as_float, as_vector
 from usm_qp.errors import FrameNotFound, ModelError, ParameterError, StateError
+from usm_qp.kinematics.arguments import check_frame_request, checked_vector
 from usm_qp.kinematics.contract import read_layout
 from usm_qp.kinematics.layout import CAP_ROLES, ROLES, Layout, Module, compile_mjcf
 
@@ -197,7 +199,13 @@ class Robot:
         return q
 
     def random_configuration(self, rng: np.random.Generator, margin: float = 0.0) -> np.ndarray:
-        """A random configuration: base in [-1, 1]^3 [m], uniform SO(3), joints within limits."""
+        """A random configuration: base in [-1, 1]^3 [m], uniform SO(3), joints within limits
+        shrunk by ``margin`` [rad] on each side (less than half the narrowest range)."""
+        if not isinstance(rng, np.random.Generator):
+            raise ParameterError(f"random_configuration: rng must be a numpy Generator "
+                                 f"(np.random.default_rng(seed)), got {type(rng).__name__}")
+        half = float(np.min(self.joint_upper - self.joint_lower)) / 2 if self.n_joints else 1.0
+        margin = as_float(margin, "random_configuration: margin [rad]", ge=0.0, lt=half)
         q = np.empty(self.nq)
         q[:3] = rng.uniform(-1.0, 1.0, 3)
         quat = rng.normal(size=4)
@@ -207,11 +215,11 @@ class Robot:
 
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
         """Return q as a float array, raising StateError on a wrong size or non-finite entry."""
-        return _checked(q, self.nq, "configuration")
+        return checked_vector(q, self.nq, "configuration")
 
     def check_velocity(self, zeta: np.ndarray) -> np.ndarray:
         """Return zeta as a float array, raising StateError on a wrong size or NaN/inf."""
-        return _checked(zeta, self.nv, "velocity zeta")
+        return checked_vector(zeta, self.nv, "velocity zeta")
 
     def integrate(self, q: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
         """The configuration reached from q moving at constant zeta for dt [s].
@@ -235,6 +243,9 @@ class Robot:
         """
         if out is None:
             return KinematicState(self, q)
+        if not isinstance(out, KinematicState):
+            raise StateError(f"robot.state(q, out=...): out must be a KinematicState or None, "
+                             f"got {type(out).__name__}")
         if out.robot is not self:
             raise StateError("robot.state(q, out=...): out belongs to another robot")
         return out.update(q)
@@ -251,19 +262,6 @@ class Robot:
     def thruster_matrix(self, q: np.ndarray) -> np.ndarray:
         """Thruster configuration matrix T(q) = [B_1 ... B_m] (6 x m, thesis eq. 3.10-3.12)."""
         return self.state(q).thruster_matrix()
-
-
-def _checked(x, size: int, what: str) -> np.ndarray:
-    try:
-        x = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise StateError(f"{what} is not a numeric array ({e})") from None
-    if x.shape != (size,):
-        raise StateError(f"{what} has shape {x.shape}, expected ({size},)")
-    # x @ x is finite iff every entry is (unless it overflows: then check each entry)
-    if not math.isfinite(x @ x) and not np.all(np.isfinite(x)):
-        raise StateError(f"{what} contains NaN or inf")
-    return x
 
 
 class KinematicState:
@@ -283,6 +281,9 @@ class KinematicState:
     """
 
     def __init__(self, robot: Robot, q: np.ndarray):
+        if not isinstance(robot, Robot):
+            raise StateError(f"KinematicState: robot must be a usm_qp.Robot, got "
+                             f"{type(robot).__name__}")
         self.robot = robot
         self.data = robot.model.createData()
         self._bind_jacobians()
@@ -336,13 +337,22 @@ class KinematicState:
     def frame_jacobian(self, frame_id: int, reference: Reference = "local") -> np.ndarray:
         """Jacobian of a frame given by its Pinocchio index; cached for this state."""
         key = (frame_id, reference)
-        if key not in self._jacobians:
-            if reference not in _REFERENCES:
-                raise ParameterError(f"reference must be 'local' or 'world', not {reference!r}")
-            self._jacobians[key] = pin.getFrameJacobian(
-                self.robot.model, self.data, frame_id, _REFERENCES[reference]
-            )
-        return self._jacobians[key]
+        try:
+            J = self._jacobians.get(key)
+            if J is None:
+                if type(frame_id) is bool:  # an int to Pinocchio, not an index to us
+                    raise TypeError
+                J = self._jacobians[key] = pin.getFrameJacobian(
+                    self.robot.model, self.data, frame_id, _REFERENCES[reference])
+            return J
+        except (KeyError, TypeError, ValueError, OverflowError):  # a bad index or reference
+            return self._checked_jacobian(frame_id, reference)
+
+    def _checked_jacobian(self, frame_id, reference) -> np.ndarray:
+        """:meth:`frame_jacobian` after a failure: the error naming the bad argument, or
+        the Jacobian of an index Pinocchio did not take as it came (a numpy integer)."""
+        check_frame_request(frame_id, reference, _REFERENCES, self.robot.model.nframes)
+        return self.frame_jacobian(int(frame_id), reference)
 
     def jacobian(self, frame: str, reference: Reference = "local") -> np.ndarray:
         """Geometric Jacobian J_g of a site, 6 x nv, rows [linear; angular] (thesis eq. 2.20).
@@ -354,8 +364,10 @@ class KinematicState:
 
     def point_jacobian(self, frame: str, point_world: np.ndarray) -> np.ndarray:
         """3 x nv world-frame Jacobian of a point rigidly attached to a frame's body."""
+        point_world = as_vector(point_world, "point_jacobian: point_world", 3,
+                                error=StateError)
         J = self.frame_jacobian(self.robot.frame_id(frame), "world")
-        offset = np.asarray(point_world) - self.position(frame)
+        offset = point_world - self.position(frame)
         return J[:3] - pin.skew(offset) @ J[3:]
 
     def thruster_matrix(self) -> np.ndarray:
@@ -365,7 +377,9 @@ class KinematicState:
         applied to the actuator's gear g_j = [force; torque] per unit thrust in the
         thruster frame (a motor along the site's x axis: g_j = [1, 0_5]).
         """
-        robot = self.robot
-        columns = [gear @ self.frame_jacobian(fid, "local")[:, :6]
-                   for gear, fid in zip(robot._thruster_gear, robot._thruster_ids, strict=True)]
-        return np.column_stack(columns)
+        robot, local = self.robot, _REFERENCES["local"]
+        if not robot._thruster_ids:
+            return np.zeros((6, 0))
+        J = np.array([pin.getFrameJacobian(robot.model, self.data, fid, local)
+                      for fid in robot._thruster_ids])  # (m, 6, nv), one array: ~5x faster
+        return np.einsum("jk,jkl->lj", robot._thruster_gear, J[:, :, :6])

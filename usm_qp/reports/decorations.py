@@ -24,8 +24,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from usm_qp.checks import as_matrix, as_optional_float, as_vector
 from usm_qp.collision import World
 from usm_qp.collision.distances import Distance
+from usm_qp.errors import ParameterError
 from usm_qp.guidance import WaypointPath
 from usm_qp.kinematics import Robot
 
@@ -103,7 +105,21 @@ class Decorations:
     goal: np.ndarray | None = None
 
     def __post_init__(self):
-        self._path = None if self.waypoints is None else WaypointPath(self.waypoints)
+        if not isinstance(self.robot, Robot):
+            raise ParameterError(f"Decorations: robot must be a usm_qp.Robot, got "
+                                 f"{type(self.robot).__name__}")
+        if self.caps and not isinstance(self.world, World):
+            raise ParameterError("Decorations: caps are measured against a World; give "
+                                 "world=World.from_mjcf(scene)")
+        for c in self.caps:
+            self.robot.frame_id(c)  # FrameNotFound, listing the robot's frames
+        self.radius = as_optional_float(self.radius, "Decorations: radius", gt=0.0)
+        if self.goal is not None:
+            self.goal = as_vector(self.goal, "Decorations: goal", 3)
+        self._path = None
+        if self.waypoints is not None:
+            self.waypoints = as_matrix(self.waypoints, "Decorations: waypoints", (None, 3))
+            self._path = WaypointPath(self.waypoints)
 
     @classmethod
     def for_scenario(cls, scenario, robot: Robot) -> Decorations:

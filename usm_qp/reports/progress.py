@@ -25,7 +25,7 @@ class RunProgress:
     def __init__(self, duration_s: float, label: str = "run", stream=None, *,
                  delay_s: float = DELAY_S, every_s: float = EVERY_S):
         self.stream = stream or sys.stderr
-        self.shown, self.every_s = 0.0, every_s
+        self.shown, self.last, self.every_s = 0.0, 0.0, every_s
         self.bar = None
         if getattr(self.stream, "isatty", lambda: False)():
             self.bar = tqdm(total=round(duration_s, 3), file=self.stream, delay=delay_s,
@@ -35,11 +35,17 @@ class RunProgress:
 
     def __call__(self, tick) -> None:
         """Advance the bar to the tick's time."""
+        self.last = tick.t
         if self.bar is not None and tick.t - self.shown >= self.every_s:
-            self.bar.update(tick.t - self.shown)
-            self.shown = tick.t
+            self._advance(tick.t)
+
+    def _advance(self, t: float) -> None:
+        t = min(t, self.bar.total)  # float sums may pass the end by 1e-15 s
+        self.bar.update(t - self.shown)
+        self.shown = t
 
     def close(self) -> None:
-        """End the bar (a no-op off a terminal)."""
+        """End the bar at the last tick's time (a no-op off a terminal)."""
         if self.bar is not None:
+            self._advance(self.last)
             self.bar.close()

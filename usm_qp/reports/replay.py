@@ -22,7 +22,7 @@ import numpy as np
 
 from usm_qp.errors import ResultsError
 from usm_qp.kinematics.mujoco_convert import qpos_from_q, qvel_from_zeta
-from usm_qp.simulation.runner import OnTick, Tick, callback_name
+from usm_qp.simulation.runner import OnTick, Tick, callback_name, tick_callbacks
 
 
 class Playback:
@@ -77,7 +77,10 @@ def replay(record, on_tick: OnTick | Sequence[OnTick], model: mujoco.MjModel | N
     and ``.model_path``) through ``on_tick``, a callable or a sequence of callables; a
     callback returning True ends the replay at that tick. ``model``: the MuJoCo model to
     use instead of the folder's."""
-    callbacks = (on_tick,) if callable(on_tick) else tuple(on_tick)
+    callbacks = tick_callbacks(on_tick, "replay")
+    if not (hasattr(record, "arrays") and hasattr(record, "model_path")):
+        raise ResultsError(f"replay: record must be a loaded results folder "
+                           f"(load_results(folder)), got {type(record).__name__}")
     model = model if model is not None else load_model(Path(record.model_path))
     t, q, zeta = _series(record.arrays, model, str(getattr(record, "folder", "results")))
     playback = Playback(model)

@@ -15,15 +15,19 @@ ships its own ffmpeg).
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import ctypes
 import functools
 import os
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from usm_qp.checks import as_float, as_int
 from usm_qp.errors import ModelError, ParameterError
 from usm_qp.kinematics.mujoco_convert import q_from_qpos
 from usm_qp.reports.decorations import Decorations, add_path
@@ -32,6 +36,12 @@ from usm_qp.reports.display import RenderingError
 FPS = 10.0  # frames per simulated second of a run's video
 CAMERA_DISTANCE = 9.0  # [m] from the tracked base
 TIME_EPS = 1e-6  # [s] slack when a tick's time falls on a frame's
+# Shadow map side [px]: MuJoCo's default 4096 is a 64 MB depth texture, 50 MB of resident
+# memory in a software renderer; 1024 is still more texels than a 640 x 480 frame has.
+SHADOW_SIZE = 1024
+# x264 looks 10 frames ahead instead of 40: ffmpeg's resident memory 122 -> 89 MB at
+# 640 x 480 (measured), files a few per cent larger.
+ENCODER_PARAMS = ("-x264-params", "rc-lookahead=10")
 
 
 def base_body(mj_model: mujoco.MjModel) -> int:
@@ -41,6 +51,16 @@ def base_body(mj_model: mujoco.MjModel) -> int:
     if not free:
         raise ModelError("cannot render: the model has no free joint (no robot base)")
     return int(mj_model.jnt_bodyid[free[0]])
+
+
+def return_freed_memory() -> None:
+    """Ask glibc to give freed heap memory back to the system (``malloc_trim``; a no-op
+    elsewhere). Measured with Mesa's software rasteriser: a closed 640 x 480 renderer's
+    context leaves ~35 MB of freed but resident heap that the plots written after the
+    run would otherwise sit on top of."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL("libc.so.6").malloc_trim(0)
 
 
 def annotate(frame: np.ndarray, lines: Sequence[str]) -> np.ndarray:
@@ -62,23 +82,25 @@ def open_encoder(path: Path, fps: float, size: tuple[int, int]):
     except ImportError:
         raise RenderingError("video needs imageio-ffmpeg: pip install 'usm-qp[video]'") from None
     writer = imageio_ffmpeg.write_frames(str(path), size=size, fps=fps, quality=7,
-                                         macro_block_size=8, ffmpeg_log_level="error")
+                                         macro_block_size=8, ffmpeg_log_level="error",
+                                         output_params=list(ENCODER_PARAMS))
     writer.send(None)  # start ffmpeg
     return writer
 
 
 def _check_size(fps: float, width: int, height: int) -> None:
-    if not (isinstance(fps, int | float) and 0 < fps < 1000):
-        raise ParameterError(f"video fps must be a number in (0, 1000), got {fps!r}")
+    as_float(fps, "video fps", gt=0.0, le=1000.0)
     for what, v in (("width", width), ("height", height)):
-        if not (isinstance(v, int) and 16 <= v <= 4096 and v % 8 == 0):
-            raise ParameterError(f"video {what} must be a multiple of 8 in 16..4096 "
-                                 f"pixels, got {v!r}")
+        v = as_int(v, f"video {what}", ge=16, lt=4097)
+        if v % 8:
+            raise ParameterError(f"video {what} must be a multiple of 8 pixels (the "
+                                 f"encoder's blocks), got {v}")
 
 
 class FrameRenderer:
     """Offscreen frames of a model's states, the camera following ``track_body`` (default
-    the base). Works on its own copy of the model (brighter headlight)."""
+    the base). Works on its own copy of the model (brighter headlight, a shadow map of
+    ``SHADOW_SIZE``)."""
 
     def __init__(self, mj_model: mujoco.MjModel, width: int = 640, height: int = 480, *,
                  track_body: str | None = None, distance: float = CAMERA_DISTANCE):
@@ -93,6 +115,7 @@ class FrameRenderer:
         vis.global_.offwidth = max(vis.global_.offwidth, width)
         vis.global_.offheight = max(vis.global_.offheight, height)
         vis.headlight.ambient[:], vis.headlight.diffuse[:] = 0.45, 0.7  # brighter
+        vis.quality.shadowsize = min(vis.quality.shadowsize, SHADOW_SIZE)
         try:
             self.renderer = mujoco.Renderer(self.model, height, width)
         except Exception as e:  # no GL context: say so in one line
@@ -117,14 +140,16 @@ class FrameRenderer:
         return np.ascontiguousarray(annotate(frame, lines) if lines else frame)
 
     def close(self) -> None:
-        """Free the GL context."""
+        """Free the GL context, and hand the memory it freed back to the system."""
         self.renderer.close()
+        return_freed_memory()
 
 
 class VideoRecorder:
     """On-tick callback writing a frame every ``1 / fps`` simulated seconds (from the
-    first tick on) to the MP4 ``path``, streamed (module docstring). :meth:`close`
-    finishes the file; :meth:`abort` removes it."""
+    first tick on) to the MP4 ``path``, streamed (module docstring). :meth:`close` (or
+    :meth:`finish`, which the closed loop calls when it ends) finishes the file;
+    :meth:`abort` removes it."""
 
     name = "video"
 
@@ -133,7 +158,7 @@ class VideoRecorder:
                  width: int = 640, height: int = 480, distance: float = CAMERA_DISTANCE):
         _check_size(fps, width, height)
         self.path, self.fps, self.decorations = Path(path), float(fps), decorations
-        self.frames, self._t0 = 0, None
+        self.frames, self._t0, self._closed = 0, None, False
         self.renderer = FrameRenderer(mj_model, width, height, distance=distance)
         try:
             self.writer = open_encoder(self.path, self.fps, (width, height))
@@ -155,17 +180,23 @@ class VideoRecorder:
         self.writer.send(self.renderer.render(qpos, draw, lines))
         self.frames += 1
 
+    def finish(self) -> None:
+        """End of the run: finish the file and free the renderer (called by the closed
+        loop, so that the memory is free before the run's metrics are computed)."""
+        self.close()
+
     def close(self) -> Path:
-        """Finish the video file; returns its path."""
-        self.renderer.close()
-        self.writer.close()
+        """Finish the video file (once); returns its path."""
+        if not self._closed:
+            self._closed = True
+            self.renderer.close()
+            self.writer.close()
         return self.path
 
     def abort(self) -> None:
-        """Stop without a video: close the encoder and remove the partial file."""
-        self.renderer.close()
+        """Stop without a video: close the encoder and remove the (partial) file."""
         try:
-            self.writer.close()
+            self.close()
         finally:
             self.path.unlink(missing_ok=True)
 

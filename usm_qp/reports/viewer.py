@@ -1,27 +1,32 @@
 """Watch a run live in MuJoCo's passive viewer, as an on-tick callback of the closed loop.
 
 :class:`LiveViewer` opens ``mujoco.viewer.launch_passive`` on a model of its own (the
-robot in its scene, as simulated) and, at every tick, copies the simulator's ``qpos`` /
-``qvel`` into its own ``MjData``, draws the run's :class:`~usm_qp.reports.decorations.
-Decorations` into the viewer's ``user_scn`` with the same captions as the video, syncs
-the window and waits until wall time catches up with simulated time divided by
-``speed`` (1: real time). The viewer never touches the simulator's data: a mouse
-perturbation or a change in the viewer's panels acts on the copy only.
+robot in its scene, as simulated). At every tick it waits until wall time has caught up
+with simulated time divided by ``speed`` (1: real time) and, when a window refresh is
+due (at most ``REFRESH_HZ`` per wall second: drawing into the window waits for the
+viewer's render thread, and a display shows no more), copies the simulator's ``qpos``
+/ ``qvel`` into its own ``MjData``, draws the run's
+:class:`~usm_qp.reports.decorations.Decorations` into the viewer's ``user_scn`` with
+the same captions as the video (updated at most ``TEXT_HZ`` per second), and syncs the
+window. The viewer never touches the simulator's data: a mouse perturbation or a change
+in the viewer's panels acts on the copy only.
 
 Closing the window makes the callback return True, which ends the run cleanly at that
 tick (the results so far are written). :meth:`LiveViewer.close` closes the window and
 waits for the viewer's thread to finish: a viewer left to the interpreter's exit
-crashes the process (measured with MuJoCo 3.x and 4.1 under Xvfb).
+crashes the process (a segmentation fault, measured with MuJoCo 4.1 under Xvfb).
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from usm_qp.checks import as_float
 from usm_qp.kinematics.mujoco_convert import q_from_qpos
 from usm_qp.reports.decorations import Decorations
 from usm_qp.reports.display import RenderingError, check_display
@@ -29,6 +34,8 @@ from usm_qp.reports.video import base_body
 from usm_qp.simulation.runner import Tick
 
 CAMERA_DISTANCE = 9.0  # [m] from the tracked base
+REFRESH_HZ = 30.0  # most window updates per wall second (a display shows no more)
+TEXT_HZ = 4.0  # most caption updates per wall second
 CLOSE_TIMEOUT_S = 10.0
 
 
@@ -56,14 +63,13 @@ class LiveViewer:
 
     def __init__(self, model: mujoco.MjModel, decorations: Decorations | None = None, *,
                  speed: float = 1.0, show_ui: bool = False):
-        if not (isinstance(speed, int | float) and 0 < speed < float("inf")):
-            raise RenderingError(f"viewer speed must be a finite number > 0, got {speed!r}")
+        speed = as_float(speed, "LiveViewer: speed", gt=0.0)
         check_display()
         import mujoco.viewer
 
         self.model = copy_model(model)
         self.data = mujoco.MjData(self.model)
-        self.decorations, self.speed = decorations, float(speed)
+        self.decorations, self.speed = decorations, speed
         self.closed_at: float | None = None  # simulated time the window was closed at
         before = set(threading.enumerate())
         self.handle = mujoco.viewer.launch_passive(self.model, self.data,
@@ -74,23 +80,36 @@ class LiveViewer:
         cam.trackbodyid = base_body(self.model)
         cam.distance, cam.elevation, cam.azimuth = CAMERA_DISTANCE, -35.0, 120.0
         self._clock: tuple[float, float] | None = None  # (wall, simulated) at the start
+        self._shown_at: float | None = None  # wall time of the last refresh
+        self._texts_at = -np.inf  # wall time of the last caption update
 
     def __call__(self, tick: Tick) -> bool:
-        """Show the tick; True (stop the run) once the window has been closed."""
+        """Show the tick (when a refresh is due); True (stop the run) once the window
+        has been closed."""
         if not self.handle.is_running():
             self.closed_at = tick.t
             return True
+        if self._shown_at is None or time.perf_counter() - self._shown_at >= 1.0 / REFRESH_HZ:
+            self.show(tick)
+            self._shown_at = time.perf_counter()  # after it: a slow display refreshes less
+        self._pace(tick.t)
+        return False
+
+    def show(self, tick: Tick, texts: bool = False) -> None:
+        """Copy the tick's state into the viewer's data, draw the decorations into its
+        ``user_scn`` and sync the window; the captions too when ``texts`` or when their
+        update is due."""
         q = copy_state(tick, self.model, self.data)
         overlay = None if self.decorations is None else self.decorations.measure(q, tick.t)
-        with self.handle.lock():
+        with self.handle.lock():  # the render thread holds it while drawing a frame
             self.handle.user_scn.ngeom = 0
             if overlay is not None:
                 self.decorations.draw(self.handle.user_scn, overlay)
-        if overlay is not None:
-            self.handle.set_texts((None, None, "\n".join(overlay.lines), None))
+        now = time.perf_counter()
+        if overlay is not None and (texts or now - self._texts_at >= 1.0 / TEXT_HZ):
+            self.handle.set_texts((None, None, "\n".join(overlay.lines), None))  # waits for
+            self._texts_at = now  # a frame to be drawn, hence the lower rate
         self.handle.sync()
-        self._pace(tick.t)
-        return False
 
     def _pace(self, t: float) -> None:
         """Sleep until the wall clock is at ``t / speed`` since the first tick."""
@@ -120,3 +139,26 @@ def copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
     import copy
 
     return copy.deepcopy(model)
+
+
+def grab_screen(path: Path, display: str | None = None) -> Path:
+    """Save the X display's screen (``DISPLAY`` by default) as the PNG ``path``, with the
+    ffmpeg that imageio-ffmpeg ships (``x11grab``): the screenshot of a live viewer,
+    e.g. under Xvfb."""
+    import os
+    import subprocess
+
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise RenderingError("a screenshot needs imageio-ffmpeg: pip install "
+                             "'usm-qp[video]'") from None
+    display = display or os.environ.get("DISPLAY")
+    if not display:
+        raise RenderingError("a screenshot needs an X display (DISPLAY is not set)")
+    command = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "x11grab",
+               "-draw_mouse", "0", "-i", display, "-frames:v", "1", str(path)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    if done.returncode != 0:
+        raise RenderingError(f"screenshot of {display} failed: {done.stderr.strip()[:200]}")
+    return Path(path)

@@ -35,8 +35,9 @@ class WeightedQP(Resolution):
                                 error=ResolutionError)
         self.weights = None if weights is None else as_vector(
             weights, "WeightedQP: weights", error=ResolutionError)
-        if self.weights is not None and np.any(self.weights <= 0):
-            raise ResolutionError(f"WeightedQP: weights must be > 0, got {weights!r}")
+        if self.weights is not None and (not self.weights.size or np.any(self.weights <= 0)):
+            raise ResolutionError(f"WeightedQP: weights must be numbers > 0, one per level, "
+                                  f"got {weights!r}")
         get_backend(solver)  # SolverNotFound now, not in a solve
         self.solver = solver
         self.solver_options = check_options(solver, solver_options,

@@ -32,7 +32,8 @@ XYZ = ("x", "y", "z")
 PER_RUN = ("wall_s", "callback_s", "thrust_lower", "thrust_upper")  # one value (per
 # thruster) per run
 
-_SERIES_UNITS = {"path_deviation": "m", "segment": "", "distance_whole_body": "m"}
+_SERIES_UNITS = {"path_deviation": "m", "segment": "", "distance_whole_body": "m",
+                 "self_distance": "m"}
 
 
 def _series_columns(key: str, value: np.ndarray) -> list[Column]:

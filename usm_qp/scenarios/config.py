@@ -32,6 +32,7 @@ from pydantic import (
 )
 
 from usm_qp import solvers
+from usm_qp.checks import as_name
 from usm_qp.control.allocation import AllocationParams
 from usm_qp.control.collision_avoidance import AvoidanceParams
 from usm_qp.control.dynamic import DynamicParams, PoseParams
@@ -228,6 +229,8 @@ class Scenario(Params):
     def resolve(self, path: str) -> Path:
         """``path`` as written in the scenario file: relative to the file's folder (to the
         working folder for a scenario built in Python, without a source)."""
+        if not isinstance(path, str | Path):
+            raise ConfigError(f"Scenario.resolve: path must be a file path, got {path!r}")
         base = Path(self.source).parent if self.source else Path.cwd()
         return (base / path).resolve()
 
@@ -252,4 +255,6 @@ class Scenario(Params):
         """A ConfigError for the dotted ``key`` (``"allocation.u_max"``) worded as the
         loader words its own: ``file:line: [table] key: message`` (or the CLI flag that
         set the key)."""
+        key = as_name(key, "Scenario.config_error: key", error=ConfigError)
+        message = as_name(message, "Scenario.config_error: message", error=ConfigError)
         return key_error(self, tuple(key.split(".")), message)

@@ -12,6 +12,12 @@ Collision avoidance: Coal distances of every CAP and module to the nearest obsta
 every tick, their minima, MuJoCo contact events (a tick with contacts after one
 without), and whether / when the end effector reached its goal.
 
+Self-collision (both guided modes: a snake can fold in a tight turn as well as on its
+way to a goal): the distance of the closest guarded module pair at every tick
+(``self_distance``: Coal's capsule distances of :class:`~usm_qp.collision.ModulePairs`,
+the pairs the self-collision task guards at the scenario's ``[avoidance] self_safety``),
+recomputed from the logged configurations whether the task ran or not, and its minimum.
+
 The path and the world are rebuilt from the scenario; what only the controller knows
 (when the goal was reached, deadlocks, whether the path's end was passed) comes from its
 ``diagnostics()`` record.
@@ -23,6 +29,7 @@ import warnings
 
 import numpy as np
 
+from usm_qp.collision import ModulePairs
 from usm_qp.guidance import GuidanceParams, GuidanceWarning, LineOfSightGuidance, WaypointPath
 from usm_qp.scenarios.guided import build_path, build_world
 
@@ -116,24 +123,50 @@ def avoidance_metrics(log, diagnostics: dict, series) -> dict:
     }
 
 
+def self_distance_series(robot, scenario, log) -> dict[str, np.ndarray]:
+    """Per-tick distance [m] of the closest guarded module pair (``self_distance``);
+    empty for a robot without guarded pairs."""
+    pairs = ModulePairs(robot, safety=scenario.avoidance.self_safety)
+    if not pairs.pairs:
+        return {}
+    closest, state = np.empty(len(log.t)), None
+    for k, q in enumerate(log.q):
+        state = robot.state(q, out=state)
+        closest[k] = pairs.distances(state).distance.min()
+    return {"self_distance": closest}
+
+
+def self_distance_metrics(log, series) -> dict:
+    """The closest approach of two guarded modules [m] and when [s] (none: no pairs)."""
+    if "self_distance" not in series:
+        return {}
+    k = int(np.argmin(series["self_distance"]))
+    return {"min_self_distance": float(series["self_distance"][k]),
+            "min_self_distance_time_s": float(log.t[k])}
+
+
 def guided_series(robot, scenario, log, q0) -> dict[str, np.ndarray]:
     """Extra per-tick series of a guided scenario (empty for the others)."""
     mode = scenario.control.mode
     if mode == "path_following":
-        return path_following_series(scenario, log, q0)
-    if mode == "collision_avoidance":
-        return avoidance_series(robot, build_world(scenario), log)
-    return {}
+        series = path_following_series(scenario, log, q0)
+    elif mode == "collision_avoidance":
+        series = avoidance_series(robot, build_world(scenario), log)
+    else:
+        return {}
+    return series | self_distance_series(robot, scenario, log)
 
 
 def guided_metrics(scenario, log, q0, diagnostics: dict, series) -> dict:
     """The metrics.json entries of a guided scenario (empty for the others)."""
     mode, dt = scenario.control.mode, 1.0 / scenario.simulation.control_hz
     if mode == "path_following":
-        return path_following_metrics(scenario, log, q0, diagnostics, series, dt)
-    if mode == "collision_avoidance":
-        return avoidance_metrics(log, diagnostics, series)
-    return {}
+        metrics = path_following_metrics(scenario, log, q0, diagnostics, series, dt)
+    elif mode == "collision_avoidance":
+        metrics = avoidance_metrics(log, diagnostics, series)
+    else:
+        return {}
+    return metrics | self_distance_metrics(log, series)
 
 
 def plot_context(scenario, q0) -> dict:

@@ -10,24 +10,25 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
+
+from usm_qp.scenarios.drawing import (  # noqa: E402
+    draw_scene_2d,
+    draw_scene_3d,
+    equal_scale_2d,
+    equal_scale_3d,
+    scene_drawing,
+    scene_points,
+)
 
 CAP_COLOURS = {"cap_e": "tab:blue", "cap_b": "tab:green", "cap_r": "tab:orange"}
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
+    if not fig.get_layout_engine():
+        fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
-
-
-def _obstacle_boxes(ax, obstacles, a: int, b: int) -> None:
-    """Each obstacle geom's world bounding box, projected on axes (a, b)."""
-    for g in obstacles:
-        lo, hi = g.aabb_lower, g.aabb_upper
-        ax.add_patch(Rectangle((lo[a], lo[b]), hi[a] - lo[a], hi[b] - lo[b],
-                               color="0.55", alpha=0.6, lw=0))
 
 
 def _tracks(log, series, context) -> dict[str, np.ndarray]:
@@ -37,37 +38,38 @@ def _tracks(log, series, context) -> dict[str, np.ndarray]:
     return {"base": log.q[:, :3]}
 
 
-def _trajectory(log, out: Path, series: dict, context: dict) -> Path:
-    """trajectory_3d.png: 3D view, xy and xz projections with the path or obstacles."""
-    tracks = _tracks(log, series, context)
-    fig = plt.figure(figsize=(13, 4.2))
-    ax3 = fig.add_subplot(1, 3, 1, projection="3d")
-    ax_xy, ax_xz = fig.add_subplot(1, 3, 2), fig.add_subplot(1, 3, 3)
-    wp = context.get("waypoints")
-    if wp is not None:
-        ax3.plot(*wp.T, "-", color="tab:orange", label="path")
-        ax3.scatter(*wp.T, color="tab:blue", s=8)
-        ax_xy.plot(wp[:, 0], wp[:, 1], "-o", color="tab:orange", ms=3, label="path")
-        ax_xz.plot(wp[:, 0], wp[:, 2], "-o", color="tab:orange", ms=3)
-    for ax, (a, b) in ((ax_xy, (0, 1)), (ax_xz, (0, 2))):
-        _obstacle_boxes(ax, context.get("obstacles", ()), a, b)
+def trajectory_figure(log, series: dict, context: dict):
+    """The 3D view (equal scales) and the xy and xz projections (equal aspect) of the
+    tracks with the obstacles, their R_o regions, the path and the goal."""
+    tracks, drawing = _tracks(log, series, context), scene_drawing(context)
+    fig = plt.figure(figsize=(13, 7), layout="constrained")
+    grid = fig.add_gridspec(2, 2, width_ratios=(1, 1.25))
+    ax3 = fig.add_subplot(grid[:, 0], projection="3d")
+    ax_xy, ax_xz = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+    draw_scene_3d(ax3, drawing)
+    draw_scene_2d(ax_xy, drawing, 0, 1)
+    draw_scene_2d(ax_xz, drawing, 0, 2)
     for name, xyz in tracks.items():
         colour = CAP_COLOURS.get(name, "tab:blue")
         ax3.plot(*xyz.T, color=colour, label=name)
-        ax_xy.plot(xyz[:, 0], xyz[:, 1], color=colour, label=name)
-        ax_xz.plot(xyz[:, 0], xyz[:, 2], color=colour)
-        ax_xy.plot(*xyz[0, :2], "o", color="tab:red", ms=4)
-    goal = context.get("goal")
-    if goal is not None:
-        ax_xy.plot(goal[0], goal[1], "*", color="tab:red", ms=10, label="goal")
-        ax_xz.plot(goal[0], goal[2], "*", color="tab:red", ms=10)
-    ax3.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
-    ax_xy.set(xlabel="x [m]", ylabel="y [m]", title="xy-plane")
-    ax_xz.set(xlabel="x [m]", ylabel="z [m]", title="xz-plane")
-    for ax in (ax_xy, ax_xz):
-        ax.set_aspect("equal", adjustable="datalim")
-    ax_xy.legend(fontsize="small")
-    return _save(fig, out / "trajectory_3d.png")
+        for ax, b in ((ax_xy, 1), (ax_xz, 2)):
+            ax.plot(xyz[:, 0], xyz[:, b], color=colour, label=name if b == 1 else None)
+            ax.plot(xyz[0, 0], xyz[0, b], "o", color=colour, ms=4)
+    everything = np.vstack([*tracks.values(), scene_points(drawing)])
+    equal_scale_3d(ax3, everything)
+    ax3.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title="3D (equal scales)")
+    ax_xy.set(xlabel="x [m]", ylabel="y [m]", title="xy-plane (top view)")
+    ax_xz.set(xlabel="x [m]", ylabel="z [m]", title="xz-plane (side view)")
+    for ax, b in ((ax_xy, 1), (ax_xz, 2)):
+        equal_scale_2d(ax, everything, 0, b)
+    fig.legend(*ax_xy.get_legend_handles_labels(), loc="outside lower center", ncol=8,
+               fontsize="small", frameon=False)
+    return fig
+
+
+def _trajectory(log, out: Path, series: dict, context: dict) -> Path:
+    """trajectory_3d.png: :func:`trajectory_figure`."""
+    return _save(trajectory_figure(log, series, context), out / "trajectory_3d.png")
 
 
 def _distances(log, out: Path, series: dict, context: dict) -> Path:

@@ -124,19 +124,27 @@ def copy_model(scenario: Scenario, folder: Path) -> tuple[Path, Path | None, Pat
     return robot, scene, simulated
 
 
-def _check_arguments(result, formats, extra_files) -> tuple[str, ...]:
+def _check_arguments(result, formats, extra_files, command) -> tuple[str, ...]:
     if not isinstance(result, ScenarioResult):
         raise ResultsError(f"write_outputs: result must be a ScenarioResult (run_scenario), "
                            f"got {type(result).__name__}")
-    if isinstance(formats, str) or not all(f in FORMATS for f in formats) or not formats:
+    if isinstance(formats, str) or not isinstance(formats, list | tuple) or not formats \
+            or not all(isinstance(f, str) and f in FORMATS for f in formats):
         raise ResultsError(f"write_outputs: formats must name some of {', '.join(FORMATS)}, "
                            f"got {formats!r}")
+    if extra_files is not None and not isinstance(extra_files, dict):
+        raise ResultsError(f"write_outputs: extra_files must map file names to paths, got "
+                           f"{extra_files!r}")
     for name, path in (extra_files or {}).items():
         if not isinstance(name, str) or Path(name).name != name or name.startswith("."):
             raise ResultsError(f"write_outputs: extra file name {name!r} must be a plain "
                                "file name")
-        if not Path(path).is_file():
+        if not isinstance(path, str | Path) or not Path(path).is_file():
             raise ResultsError(f"{path}: extra file {name!r} not found")
+    if command is not None and not isinstance(command, str) and not (
+            isinstance(command, list | tuple) and all(isinstance(a, str) for a in command)):
+        raise ResultsError(f"write_outputs: command must be a command line (a string or a "
+                           f"list of strings), got {command!r}")
     return tuple(formats)
 
 
@@ -159,10 +167,10 @@ def write_outputs(result, out: str | Path, *, formats=("npz",), extra_files=None
     """
     from usm_qp.scenarios.plots import write_plots
 
-    formats = _check_arguments(result, formats, extra_files)
-    out = Path(out)
+    formats = _check_arguments(result, formats, extra_files, command)
+    out = _folder(out, "write_outputs")
     with replacing_folder(out) as tmp:
-        scenario = result.scenario
+        tmp, scenario = tmp.resolve(), result.scenario
         robot, scene, simulated = copy_model(scenario, tmp)
         (tmp / SCENARIO_FILE).write_text(scenario_toml(
             scenario, robot.relative_to(tmp).as_posix(),
@@ -179,6 +187,13 @@ def write_outputs(result, out: str | Path, *, formats=("npz",), extra_files=None
             shutil.move(str(path), tmp / name)
             (tmp / name).chmod(file_mode())  # a temporary file may have come as 0600
     return out
+
+
+def _folder(folder, what: str) -> Path:
+    """``folder`` as a Path; ResultsError naming ``what`` unless it is a path."""
+    if not isinstance(folder, str | Path) or not str(folder):
+        raise ResultsError(f"{what}: folder must be a results folder's path, got {folder!r}")
+    return Path(folder)
 
 
 def _metrics(folder: Path) -> dict:
@@ -209,7 +224,7 @@ def rerun_scenario(folder: str | Path) -> Scenario:
     """The scenario that reproduces the run in ``folder``: its resolved TOML, robot and
     scene read from the folder's copies (ResultsError for a folder of another version or
     a scenario file that does not load)."""
-    folder = Path(folder)
+    folder = _folder(folder, "rerun_scenario")
     _metrics(folder)
     path = folder / SCENARIO_FILE
     if not path.is_file():
@@ -244,7 +259,7 @@ def load_results(folder: str | Path) -> RunRecord:
     """A results folder written by :func:`write_outputs` as a :class:`RunRecord`;
     ResultsError naming the file for a missing folder, a missing or corrupt file, or a
     folder of another usm-qp version."""
-    folder = Path(folder)
+    folder = _folder(folder, "load_results")
     metrics = _metrics(folder)
     scenario = rerun_scenario(folder)
     arrays, columns = _read_npz(folder / NPZ_FILE)

@@ -9,7 +9,6 @@ controller that follows the protocol of :mod:`usm_qp.control.controllers`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -168,24 +167,3 @@ def run_scenario(scenario: Scenario, robot: Robot | None = None, on_tick=()) -> 
     columns = timeseries_columns(robot, {**log.arrays(), **series})
     return ScenarioResult(scenario, log, metrics, series, plot_context(scenario, q0), columns)
 
-
-def write_video(result: ScenarioResult, path: Path, fps: float = 10.0) -> Path:
-    """Render the run (path or obstacles and CAP distances visible) to MP4, or GIF."""
-    from usm_qp.kinematics.mujoco_convert import qpos_from_q
-    from usm_qp.reports.video import render_video
-    from usm_qp.simulation.scene_model import simulation_model  # robot + scene, as simulated
-
-    scenario, log = result.scenario, result.log
-    model = simulation_model(scenario.robot_path, scenario.scene_path)
-    step = max(1, int(round(scenario.simulation.control_hz / fps)))
-    ticks = range(0, len(log.t), step)
-    captions = []
-    for k in ticks:
-        line = [f"{scenario.name}  t = {log.t[k]:6.1f} s"]
-        line += [f"d({c}) = {result.series[f'distance_{c}'][k]:.2f} m"
-                 for c in ("cap_e", "cap_b", "cap_r") if f"distance_{c}" in result.series]
-        if "path_deviation" in result.series:
-            line.append(f"path deviation = {result.series['path_deviation'][k]:.3f} m")
-        captions.append(line)
-    return render_video(model, np.array([qpos_from_q(log.q[k]) for k in ticks]), path, fps=fps,
-                        waypoints=result.context.get("waypoints"), captions=captions)

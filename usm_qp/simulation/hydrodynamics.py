@@ -1,4 +1,4 @@
-"""Per-module hydrodynamics for the MuJoCo USM (SPEC section 3), vectorised over modules.
+"""Per-module hydrodynamics for the MuJoCo USM, vectorised over modules (docs/hydrodynamics.md).
 
 MuJoCo (option density 0) supplies rigid-body dynamics only; this module adds, per module
 i, in one pass of numpy over all modules:
@@ -16,6 +16,11 @@ i, in one pass of numpy over all modules:
   cancelled, and the surge over-count is removed with the previous acceleration.
 
 Every coefficient and its source is in ``docs/hydrodynamics.md``.
+
+:meth:`HydroModel.wrench` is the readable numpy form; the simulator's physics step runs
+:func:`hydro_step`, the same sums compiled (numba) in one call that reads MuJoCo's body
+arrays and writes ``xfrc_applied`` (a numpy pass is ~25 small calls, ~30 us, against a
+MuJoCo step of ~8 us). tests/test_hydro.py checks the two equal.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import numpy as np
 
 from usm_qp.control.added_mass import AddedMassParams
 from usm_qp.errors import SimulationError
+from usm_qp.jit import jit
 from usm_qp.params import F
 
 GAUSS_X = np.array([-1.0, 1.0]) / np.sqrt(3.0)  # 2-point Gauss-Legendre on [-1, 1], weights 1
@@ -101,6 +107,9 @@ class HydroModel:
         self.h_buoyancy = p.cb_offset * self.buoyancy  # CB at (0, 0, -h): body z is down
         self._in = np.empty((n, 3, 2))  # work buffers: [v, w] in, [f, m] out
         self._out = np.empty((n, 3, 2))
+        self.coefficients = np.ascontiguousarray(np.column_stack([  # rows of hydro_step
+            self.nk_axial, self.k_nose, self.nk_cross[:, 0], self.a_gauss, self.nk_roll_lin,
+            self.k_roll_quad, self.lift, self.h_buoyancy, self.surge_correction]))
 
     def wrench(self, xmat, v_cm, w, current, acc=None):
         """World-frame (force, torque) at each module CM, arrays of shape (n, 3) each.
@@ -150,3 +159,56 @@ class HydroModel:
         p_rate = local[:, 0, 1]
         m[:, 0] = (self.nk_roll_lin - self.k_roll_quad * np.abs(p_rate)) * p_rate
         return f
+
+
+@jit
+def hydro_step(cvel, xipos, xmat, com, current, elapsed, coefficients, front, tail,
+               v_prev, acc, xfrc):
+    """:meth:`HydroModel.wrench` compiled, on MuJoCo's body arrays, into ``xfrc`` (n, 6).
+
+    ``cvel`` (n, 6) [w; v at ``com``], ``xipos`` (n, 3) CM positions, ``xmat`` (n, 9)
+    orientations, ``com`` (3,) the root's subtree CM (MuJoCo's ``cvel`` reference
+    point), ``current`` (3,) [m/s]; ``coefficients`` is ``HydroModel.coefficients``.
+    The CM velocities v = v_com + w x (xipos - com) update ``v_prev`` (n, 3), and, when
+    ``elapsed`` [s] > 0, the accelerations ``acc`` = (v - v_prev) / elapsed used by the
+    surge correction. Writes [force; torque] (world axes, at each CM) into ``xfrc``.
+    """
+    for i in range(cvel.shape[0]):
+        wx, wy, wz = cvel[i, 0], cvel[i, 1], cvel[i, 2]
+        rx, ry, rz = xipos[i, 0] - com[0], xipos[i, 1] - com[1], xipos[i, 2] - com[2]
+        v = (cvel[i, 3] + (wy * rz - wz * ry), cvel[i, 4] + (wz * rx - wx * rz),
+             cvel[i, 5] + (wx * ry - wy * rx))
+        for k in range(3):
+            if elapsed > 0.0:
+                acc[i, k] = (v[k] - v_prev[i, k]) / elapsed
+            v_prev[i, k] = v[k]
+        R = xmat[i]  # row-major: R[3 a + b] = (world from module)[a, b]
+        c = coefficients[i]
+        rel = (v[0] - current[0], v[1] - current[1], v[2] - current[2])
+        # [v, w] in module axes: R^T rel, R^T w
+        u = R[0] * rel[0] + R[3] * rel[1] + R[6] * rel[2]
+        vy = R[1] * rel[0] + R[4] * rel[1] + R[7] * rel[2]
+        vz = R[2] * rel[0] + R[5] * rel[1] + R[8] * rel[2]
+        p = R[0] * wx + R[3] * wy + R[6] * wz
+        q = R[1] * wx + R[4] * wy + R[7] * wz
+        r = R[2] * wx + R[5] * wy + R[8] * wz
+        fx = c[0] * abs(u) * u  # axial skin friction, nose drag on the leading end
+        if i == front and u > 0.0:
+            fx -= c[1] * u * u
+        if i == tail and u < 0.0:
+            fx += c[1] * u * u
+        a = c[3]  # cross flow at the Gauss points x = -a, +a
+        vy0, vz0 = vy - r * a, vz + q * a
+        vy1, vz1 = vy + r * a, vz - q * a
+        k0, k1 = c[2] * np.hypot(vy0, vz0), c[2] * np.hypot(vy1, vz1)
+        fy0, fz0, fy1, fz1 = k0 * vy0, k0 * vz0, k1 * vy1, k1 * vz1
+        fy, fz = fy0 + fy1, fz0 + fz1
+        mx = (c[4] - c[5] * abs(p)) * p
+        my, mz = a * (fz0 - fz1), a * (fy1 - fy0)
+        fx += c[8] * (acc[i, 0] * R[0] + acc[i, 1] * R[3] + acc[i, 2] * R[6])
+        for k in range(3):  # world axes: R f, R m
+            xfrc[i, k] = R[3 * k] * fx + R[3 * k + 1] * fy + R[3 * k + 2] * fz
+            xfrc[i, 3 + k] = R[3 * k] * mx + R[3 * k + 1] * my + R[3 * k + 2] * mz
+        xfrc[i, 2] += c[6]  # buoyancy and the cancelled added-mass weight
+        xfrc[i, 3] -= c[7] * R[5]  # buoyancy couple at the CB, R (0, 0, -h)
+        xfrc[i, 4] += c[7] * R[2]

@@ -12,7 +12,9 @@ non-finite state or a MuJoCo bad-acceleration warning stops the run with
 with a :class:`Tick` (the tick's index and time, the live simulator, the controller's
 output); this is how the live viewer, the video writer and the progress bar watch a run
 (``usm_qp.reports``). A callback returning True ends the run cleanly at that tick: the
-log holds the ticks so far and :attr:`RunLog.stopped_by` names the callback. The time
+log holds the ticks so far and :attr:`RunLog.stopped_by` names the callback. A callback
+with a ``finish()`` method has it called once the loop has ended (a video finishes its
+file and frees its renderer there, before the run's metrics are computed). The time
 spent in callbacks is measured (:attr:`RunLog.callback_s`) and left out of
 :attr:`RunLog.wall_s`, so the real-time factor and the controller timings never count a
 viewer or a video. Without callbacks the loop does nothing extra.
@@ -20,6 +22,7 @@ viewer or a video. Without callbacks the loop does nothing extra.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -30,6 +33,7 @@ import numpy as np
 from usm_qp.control.allocation import SATURATION_TOL
 from usm_qp.control.controllers import TIMING_PARTS, ControlOutput
 from usm_qp.errors import DivergenceError, SimulationError
+from usm_qp.jit import compile_notice
 from usm_qp.simulation.faults import FaultSchedule, ThrusterFault
 from usm_qp.simulation.simulator import Simulator
 
@@ -42,7 +46,11 @@ class Tick:
 
     ``sim`` is live (its MuJoCo ``model`` / ``data`` hold the state at time ``t``): read
     it, never step or modify it. ``output`` is what the controller commanded for the
-    step that just ended (thesis fig. 3.1: thrust u and joint references).
+    step that just ended (thesis fig. 3.1: thrust u and joint references). A replay of
+    a results folder (:mod:`usm_qp.reports.replay`) hands the same callbacks ticks whose
+    ``sim`` has only ``model`` and ``data`` (the logged state), and no ``output`` or
+    ``controller`` (None): a callback that reads only ``index``, ``t`` and
+    ``sim.model`` / ``sim.data`` serves both.
     """
 
     index: int  # tick number, 0 for the first
@@ -98,21 +106,54 @@ def callback_name(callback: OnTick) -> str:
     return getattr(callback, "__qualname__", type(callback).__name__)
 
 
-def _callbacks(on_tick: OnTick | Sequence[OnTick]) -> tuple[OnTick, ...]:
+def tick_callbacks(on_tick: OnTick | Sequence[OnTick], what: str = "run") -> tuple[OnTick, ...]:
+    """``on_tick`` (a callable or a sequence of callables) as a tuple of callables; a
+    SimulationError naming ``what`` otherwise."""
     callbacks = (on_tick,) if callable(on_tick) else on_tick
     if isinstance(callbacks, str | bytes) or not isinstance(callbacks, Sequence):
-        raise SimulationError(f"run: on_tick must be a callable or a sequence of callables, "
-                              f"got {type(on_tick).__name__}")
+        raise SimulationError(f"{what}: on_tick must be a callable or a sequence of "
+                              f"callables, got {type(on_tick).__name__}")
     for i, f in enumerate(callbacks):
         if not callable(f):
-            raise SimulationError(f"run: on_tick[{i}] is not callable ({type(f).__name__})")
+            raise SimulationError(f"{what}: on_tick[{i}] is not callable ({type(f).__name__})")
     return tuple(callbacks)
+
+
+def _record(log: dict, k: int, q, zeta, out: ControlOutput, sim: Simulator) -> None:
+    """Row k of the per-tick series: the state the tick started from and its commands."""
+    log["q"][k], log["zeta"][k] = q, zeta
+    log["V_r"][k], log["tau_c"][k] = out.V_r, out.tau_c
+    log["thrust_cmd"][k], log["thrust"][k] = out.thrust, sim.thrust
+    log["timing"][k] = [out.timing[p] for p in TIMING_PARTS]
+
+
+def _finish(callbacks: tuple[OnTick, ...]) -> None:
+    """Call the ``finish()`` of the callbacks that have one (e.g. a video encoder, done
+    and its renderer freed before the run's metrics need memory)."""
+    for f in callbacks:
+        finish = getattr(f, "finish", None)
+        if callable(finish):
+            finish()
+
+
+def _warm_up(sim: Simulator, controller, control_dt: float) -> None:
+    """Compile (or load) the kernels of the run before its timed loop, with a one-line
+    notice while numba compiles (usm_qp.jit): the simulator's, and the controller's
+    through its ``warm_up`` (a controller without one is left alone)."""
+    with compile_notice():
+        sim.warm_up()
+        warm_up = getattr(controller, "warm_up", None)
+        if callable(warm_up):
+            q, zeta = sim.state()
+            warm_up(q, zeta, sim.time, control_dt)
 
 
 def _diverged(sim: Simulator) -> str | None:
     warnings = sim.data.warning
     if warnings[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
         return "MuJoCo reported a non-finite or huge acceleration (mjWARN_BADQACC) and reset"
+    if math.isfinite(sim.data.qpos.sum() + sim.data.qvel.sum()):
+        return None  # finite sums: every entry is finite (the cheap test of every tick)
     if not np.isfinite(sim.data.qpos).all():
         return "the configuration qpos became NaN/inf"
     if not np.isfinite(sim.data.qvel).all():
@@ -121,7 +162,8 @@ def _diverged(sim: Simulator) -> str | None:
 
 
 def _check_command(out, t: float) -> None:
-    if not np.isfinite(out.thrust).all():
+    thrust = out.thrust  # a finite sum means every entry is finite
+    if not math.isfinite(thrust.sum() if type(thrust) is np.ndarray else np.sum(thrust)):
         raise DivergenceError(f"diverged at t = {t:.3f} s: the controller commanded "
                               f"non-finite thrust (tau_c = {out.tau_c})")
 
@@ -143,29 +185,32 @@ def _notify(callbacks: tuple[OnTick, ...], tick: Tick) -> tuple[str | None, floa
 
 
 def run(sim: Simulator, controller, duration: float, control_dt: float,
-        faults: tuple[ThrusterFault, ...] = (),
-        on_tick: OnTick | Sequence[OnTick] = ()) -> RunLog:
+        faults: tuple[ThrusterFault, ...] = (), on_tick: OnTick | Sequence[OnTick] = ()
+        ) -> RunLog:
     """Run the closed loop for ``duration`` [s] with control period ``control_dt`` [s].
 
-    The run ends early once the controller sets a true ``done`` attribute (its goal or
-    the end of its path reached), or an ``on_tick`` callback returns True; the log then
-    holds the ticks up to that one (:attr:`RunLog.stopped_by` says which). ``faults``
-    break thrusters when their time comes (simulator and allocator). ``on_tick``: a
-    callable or a sequence of callables ``f(tick: Tick) -> bool | None``, each called
-    after every tick's step (all of them, even on the tick one asks to stop).
+    ``faults`` break thrusters when their time comes (simulator and allocator).
+    ``on_tick``: a callable or a sequence of callables ``f(tick: Tick) -> bool | None``,
+    all called after every tick's step; a callback's ``finish()`` method, if it has one,
+    once the loop has ended. The run ends early once the controller sets a true
+    ``done`` (goal or path end reached) or a callback returns True; the log holds the
+    ticks up to that one and :attr:`RunLog.stopped_by` says which.
     """
-    callbacks = _callbacks(on_tick)
+    callbacks = tick_callbacks(on_tick)
     schedule = FaultSchedule(faults)
     n = int(round(duration / control_dt))
+    if n < 1:
+        raise SimulationError(f"run: duration {duration:g} s is less than one control period "
+                              f"({control_dt:g} s): there is no tick to run")
     m, nq, nv = sim.n_thrusters, sim.robot.nq, sim.robot.nv
     log = {k: np.full((n, w), np.nan) for k, w in (("q", nq), ("zeta", nv), ("V_r", 6),
                                                    ("tau_c", 6), ("thrust_cmd", m),
                                                    ("thrust", m), ("timing", 4))}
-    t_log, err, sat = np.zeros(n), np.full(n, np.nan), np.zeros(n, dtype=bool)
-    contacts = np.zeros(n, dtype=int)
+    t_log, err, sat, contacts = (np.zeros(n), np.full(n, np.nan), np.zeros(n, dtype=bool),
+                                 np.zeros(n, dtype=int))
     lower, upper = sim.robot.joint_lower, sim.robot.joint_upper
-    joint_ref = sim.q[7:]
-    stopped_by, callback_s = None, 0.0
+    joint_ref, stopped_by, callback_s = sim.q[7:], None, 0.0
+    _warm_up(sim, controller, control_dt)
     start = time.perf_counter()
     for k in range(n):
         q, zeta = sim.state()
@@ -184,10 +229,7 @@ def run(sim: Simulator, controller, duration: float, control_dt: float,
             raise DivergenceError(f"diverged at t = {sim.time:.3f} s (tick {k} of {n}): {why}")
         t_log[k] = t
         contacts[k] = sim.data.ncon
-        log["q"][k], log["zeta"][k] = q, zeta
-        log["V_r"][k], log["tau_c"][k] = out.V_r, out.tau_c
-        log["thrust_cmd"][k], log["thrust"][k] = out.thrust, sim.thrust
-        log["timing"][k] = [out.timing[p] for p in TIMING_PARTS]
+        _record(log, k, q, zeta, out, sim)
         err[k], sat[k] = _allocation_row(sim, out.allocation)
         if callbacks:  # watchers (viewer, video, progress): timed apart from the loop
             stopped_by, spent = _notify(callbacks, Tick(k, sim.time, sim, out, controller))
@@ -198,6 +240,7 @@ def run(sim: Simulator, controller, duration: float, control_dt: float,
             n = k + 1
             break
     wall = time.perf_counter() - start - callback_s
+    _finish(callbacks)
     log = {key: value[:n] for key, value in log.items()}
     return RunLog(t=t_log[:n], wrench_error=err[:n], saturated=sat[:n], contacts=contacts[:n],
                   wall_s=wall, thrust_lower=sim.thrust_lower.copy(),

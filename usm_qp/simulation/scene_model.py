@@ -136,10 +136,17 @@ def simulation_model(robot, scene: str | Path | None = None) -> mujoco.MjModel:
     ``robot``'s (else ModelError naming the first difference). An obstacle-only scene:
     the robot with the scene's obstacles attached (see the module docstring).
     """
-    path = Path(getattr(robot, "path", robot))
+    path = getattr(robot, "path", robot)
+    if not isinstance(path, str | Path):
+        raise ModelError(f"simulation_model: robot must be a usm_qp.Robot or its MJCF path, "
+                         f"got {robot!r}")
+    path = Path(path)
     robot_model = _compile(path, "robot")
     if scene is None:
         return robot_model
+    if not isinstance(scene, str | Path):
+        raise ModelError(f"simulation_model: scene must be a scene file path or None, got "
+                         f"{scene!r}")
     scene = Path(scene)
     scene_model = _compile(scene, "scene")
     if scene_model.njnt == 0 and scene_model.nu == 0:

@@ -36,7 +36,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from usm_qp.checks import as_float, as_int
+from usm_qp.checks import as_choice, as_float, as_int
 from usm_qp.control.added_mass import added_mass_table
 from usm_qp.errors import ModelError, SimulationError
 from usm_qp.kinematics import Robot
@@ -47,10 +47,11 @@ from usm_qp.kinematics.mujoco_convert import (
     qvel_from_zeta,
     zeta_from_qvel,
 )
-from usm_qp.simulation.hydrodynamics import HydroModel, HydroParams, cross
+from usm_qp.simulation.hydrodynamics import HydroModel, HydroParams, cross, hydro_step
 from usm_qp.simulation.scene_model import simulation_model
 
 Current = Callable[[float], np.ndarray]  # water velocity [m/s], world frame, at time t [s]
+KERNELS = ("compiled", "numpy")  # how the hydrodynamic wrenches are computed
 
 
 def constant_current(velocity=(0.0, 0.0, 0.0)) -> Current:
@@ -105,12 +106,14 @@ class Simulator:
     first-order lag of the thrusters (0: none). Thrust commands are clipped to each
     thruster's limits (``thrust_lower``, ``thrust_upper`` [N]). :meth:`fail_thruster`
     breaks a thruster (no force, or stuck at its present thrust) until the next
-    :meth:`reset`.
+    :meth:`reset`. ``kernel`` "compiled" computes the hydrodynamic wrenches with
+    :func:`~usm_qp.simulation.hydrodynamics.hydro_step`, "numpy" with
+    :meth:`HydroModel.wrench` (the reference; the same forces to round-off).
     """
 
     def __init__(self, robot: Robot, hydro: HydroParams | None = None, physics_dt: float = 0.002,
                  hydro_substeps: int = 1, thruster_tau: float = 0.0,
-                 current: Current | None = None, model_path=None):
+                 current: Current | None = None, model_path=None, kernel: str = "compiled"):
         physics_dt = as_float(physics_dt, "Simulator: physics_dt [s]", gt=0.0,
                               error=SimulationError)
         hydro_substeps = as_int(hydro_substeps, "Simulator: hydro_substeps", ge=1,
@@ -119,6 +122,7 @@ class Simulator:
                                 error=SimulationError)
         if hydro is not None and not isinstance(hydro, HydroParams):
             raise SimulationError(f"Simulator: hydro must be HydroParams, got {hydro!r}")
+        self.kernel = as_choice(kernel, "Simulator: kernel", KERNELS, error=SimulationError)
         self.robot = robot
         self.hydro_params = hydro or HydroParams()
         self.model_path = robot.path if model_path is None else model_path
@@ -250,18 +254,33 @@ class Simulator:
         self.data.ctrl[self.robot.layout.thrusters.actuator_ids[index]] = value
         return value
 
+    def warm_up(self) -> None:
+        """Compile (or load from the cache) the hydrodynamics kernel before a run, on
+        scratch copies of this simulator's arrays (its state is untouched)."""
+        if self.kernel == "compiled":
+            cvel, xipos, xmat, com = (np.array(a) for a in self._views)
+            hydro_step(cvel, xipos, xmat, com, np.zeros(3), 0.0, self.hydro.coefficients,
+                       self.hydro.front, self.hydro.tail, self._v_prev.copy(),
+                       self._acc.copy(), np.array(self._xfrc))
+
     # -- stepping ------------------------------------------------------------------------
     def apply_hydrodynamics(self, elapsed: float) -> None:
         """Hydrodynamic wrenches of the present state into xfrc_applied (after mj_step1).
 
         ``elapsed`` [s] is the time since the last call (for the CM acceleration).
         """
+        current = np.asarray(self.current(self.data.time), dtype=np.float64)
+        if self.kernel == "compiled":
+            cvel, xipos, xmat, com = self._views
+            hydro_step(cvel, xipos, xmat, com, current, elapsed, self.hydro.coefficients,
+                       self.hydro.front, self.hydro.tail, self._v_prev, self._acc, self._xfrc)
+            return
         v, w = self._cm_velocity()
         if elapsed > 0.0:
             self._acc = (v - self._v_prev) / elapsed
         self._v_prev = v
         ximat = self._views[2]
-        force, torque = self.hydro.wrench(ximat, v, w, self.current(self.data.time), self._acc)
+        force, torque = self.hydro.wrench(ximat, v, w, current, self._acc)
         self._xfrc[:, :3] = force
         self._xfrc[:, 3:] = torque
 

@@ -50,7 +50,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from usm_qp.checks import as_int, as_name, as_nonnegative_vector, as_vector
+from usm_qp.checks import as_bool, as_int, as_name, as_nonnegative_vector, as_vector
 from usm_qp.errors import TaskError
 from usm_qp.kinematics import Robot
 
@@ -81,16 +81,15 @@ class TaskRows:
                  kind: TaskKind, info: dict | None = None):
         if type(J) is not np.ndarray or type(lower) is not np.ndarray \
                 or type(upper) is not np.ndarray:
-            J, lower, upper = _as_arrays(name, J, lower, upper)
+            J, lower, upper = _as_arrays(name, J=J, lower=lower, upper=upper)
         if J.ndim != 2 or lower.ndim != 1 or upper.ndim != 1 or len(lower) != len(J) \
                 or len(upper) != len(J):
-            raise TaskError(f"task {name!r}: J has shape {J.shape} but bounds have shapes "
-                            f"{lower.shape} and {upper.shape} (expected (m, nv), (m,), (m,))")
-        if type(kind) is not TaskKind or type(name) is not str or \
+            raise TaskError(f"task {name!r}: J has shape {J.shape} but bounds lower and upper "
+                            f"have shapes {lower.shape} and {upper.shape} (expected (m, nv), "
+                            "(m,), (m,))")
+        if type(kind) is not TaskKind or type(name) is not str or not name or \
                 (info is not None and type(info) is not dict):
-            raise TaskError(f"task rows {name!r}: need a str name, a TaskKind and a dict "
-                            f"(or None) of info, got {type(name).__name__}, {kind!r} and "
-                            f"{type(info).__name__}")
+            raise _rows_error(name, kind, info)
         self.name, self.J, self.lower, self.upper, self.kind = name, J, lower, upper, kind
         self.info = {} if info is None else info
 
@@ -119,12 +118,25 @@ class TaskRows:
         return self.lower
 
 
-def _as_arrays(name: str, *values) -> tuple[np.ndarray, ...]:
-    """The rows as float arrays, or a TaskError naming the task."""
-    try:
-        return tuple(np.asarray(v, dtype=float) for v in values)
-    except (TypeError, ValueError) as e:
-        raise TaskError(f"task {name!r}: rows are not numeric ({e})") from None
+def _as_arrays(name: str, **values) -> tuple[np.ndarray, ...]:
+    """The rows as float arrays, or a TaskError naming the task and the argument."""
+    out = []
+    for what, value in values.items():
+        try:
+            out.append(np.asarray(value, dtype=float))
+        except (TypeError, ValueError) as e:
+            raise TaskError(f"task {name!r}: {what} is not numeric ({e})") from None
+    return tuple(out)
+
+
+def _rows_error(name, kind, info) -> TaskError:
+    """The TaskError of TaskRows' name, kind or info, naming the one that is wrong."""
+    if type(name) is not str or not name:
+        return TaskError(f"task rows: name must be a non-empty string, got {name!r}")
+    if type(kind) is not TaskKind:
+        return TaskError(f"task rows {name!r}: kind must be a TaskKind, got {kind!r}")
+    return TaskError(f"task rows {name!r}: info must be a dict or None, got "
+                     f"{type(info).__name__}")
 
 
 class Task(ABC):
@@ -163,6 +175,8 @@ def check_robot(name: str, robot) -> Robot:
 def check_gain(name: str, gain, dim: int, positive: bool = False) -> np.ndarray:
     """A task gain K (scalar or one per row) as a (dim,) array, finite and >= 0 (> 0 when
     ``positive``, as a set-based task needs); a TaskError naming the task otherwise."""
+    dim = as_int(dim, f"task {name!r}: dim (rows of the gain)", ge=1, error=TaskError)
+    positive = as_bool(positive, f"task {name!r}: positive", error=TaskError)
     K = as_nonnegative_vector(gain, f"task {name!r}: gain", dim, error=TaskError)
     if positive and np.any(K <= 0):
         raise TaskError(f"task {name!r}: a set-based task needs a positive gain, got {gain!r}")
@@ -204,8 +218,8 @@ class FeedbackTask(Task):
         super().__init__(name, kind)
         self.dim = as_int(dim, f"task {name!r}: dimension", ge=1, error=TaskError)
         if kind is TaskKind.INEQUALITY:
-            raise TaskError(f"task {name!r}: a feedback task is EQUALITY or SET (one-sided "
-                            "bounds are a SET with an infinite side)")
+            raise TaskError(f"task {name!r}: the kind of a feedback task is EQUALITY or SET "
+                            "(one-sided bounds are a SET with an infinite side)")
         self.gain = check_gain(name, gain, self.dim, positive=kind is TaskKind.SET)
         zeros = np.zeros(self.dim)
         self.desired = zeros if desired is None else check_vector(name, "desired value",

@@ -10,6 +10,9 @@
   ``A = -n^T J_p``; usable at any level.
 * :func:`directional_task` is the thesis' tau_D: a :class:`PositionNorm` to the goal with
   desired norm 0.
+* :class:`WorldQuery` is one World query per kinematic state, shared by the tasks that
+  read it: a controller with one CA task per CAP queries the World once per tick for all
+  of them (and times that query itself) instead of once per task.
 
 sigma is Coal's signed distance d [m] from :class:`usm_qp.collision.World` (negative when
 penetrating), which equals eq. 4.16's ||p_o - p_CAP|| whenever the CAP is outside.
@@ -18,14 +21,20 @@ penetrating), which equals eq. 4.16's ||p_o - p_CAP|| whenever the CAP is outsid
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from usm_qp.errors import TaskError
+from usm_qp.collision import kernels
+from usm_qp.errors import ModelError, TaskError
 from usm_qp.tasks.base import Task, TaskKind, TaskRows, check_gain, check_vector
 from usm_qp.tasks.position_norm import PositionNorm
+
+if TYPE_CHECKING:
+    from usm_qp.collision import Distances
+
+_UNSET = object()  # a WorldQuery that has not run yet
 
 
 def _positive(name: str, what: str, value, allow_zero: bool = False) -> float:
@@ -36,12 +45,59 @@ def _positive(name: str, what: str, value, allow_zero: bool = False) -> float:
     return v
 
 
+class WorldQuery:
+    """The World's rows for some robot geometries at one kinematic state, computed once.
+
+    ``geometries`` (CAPs and/or modules; None: every collider) against every obstacle
+    closer than ``influence`` [m] (inf: every obstacle, whatever its distance).
+    :meth:`at` runs :meth:`usm_qp.collision.World.distances` the first time it sees a
+    state update and returns the same rows until the next one (a
+    :class:`~usm_qp.kinematics.KinematicState` gets a new read-only ``q`` at every
+    update: that is what is compared), so the tasks sharing a query cost one query per
+    tick, and their owner can run it first and time it as the tick's collision step.
+    """
+
+    def __init__(self, world, geometries: Sequence[str] | None = None,
+                 influence: float = math.inf):
+        self.world = world
+        self.geometries = None if geometries is None else tuple(geometries)
+        self.influence = influence
+        self._state, self._q = _UNSET, None
+        self._rows: Distances | None = None
+        self._nearest: dict[int, int] = {}
+
+    def at(self, state) -> Distances:
+        """The rows at ``state`` (queried on the first call after each state update)."""
+        if state is not self._state or state.q is not self._q:
+            self._rows = self.world.distances(state, self.geometries, self.influence)
+            self._nearest = {}
+            self._state, self._q = state, state.q
+        return self._rows
+
+    def nearest(self, state, geometry: str) -> np.ndarray:
+        """The row (view of ``Distances.F``) of ``geometry``'s nearest obstacle at
+        ``state``: :meth:`World.distance` read from the shared query. ModelError when no
+        obstacle has a finite distance."""
+        D = self.at(state)
+        i = self.world.colliders(state.robot).collider_index(geometry)
+        k = self._nearest.get(i)
+        if k is None:
+            rows = np.flatnonzero(D.F[:, 0] == i)
+            if not len(rows):
+                raise ModelError(f"no finite distance from {geometry!r} to any obstacle "
+                                 f"within {self.influence:g} m")
+            k = self._nearest[i] = int(rows[D.F[rows, 2].argmin()])
+        return D.F[k]
+
+
 class CollisionAvoidance(Task):
     """Thesis CA task tau_CA for one robot geometry (eq. 4.16-4.20).
 
     ``geometry`` is a CAP site (``cap_e``, ``cap_b``, ``cap_r``) or a module
     (``module_3``); ``radius`` is R_o [m], ``gain`` K_CA [1/s], ``goal`` the desired
-    position [m] whose direction v_d = goal - p decides deactivation.
+    position [m] whose direction v_d = goal - p decides deactivation. ``query``: a
+    :class:`WorldQuery` (influence inf) shared with other CA tasks, which must cover
+    ``geometry``; None: the task's own.
 
     Activation (eq. 4.19): active once sigma < R_o. Deactivation (eq. 4.20): inactive
     once sigma >= R_o and v_n^T v_d >= 0, with v_n = p - p_o the vector from the closest
@@ -51,7 +107,7 @@ class CollisionAvoidance(Task):
     """
 
     def __init__(self, world, geometry: str = "cap_e", radius: float = 1.0, gain: float = 1.0,
-                 goal=None, name: str | None = None):
+                 goal=None, name: str | None = None, query: WorldQuery | None = None):
         super().__init__(f"collision_avoidance[{geometry}]" if name is None else name,
                          TaskKind.EQUALITY)
         self.world = world
@@ -59,8 +115,14 @@ class CollisionAvoidance(Task):
         self.radius = _positive(self.name, "radius R_o", radius)
         self.gain = check_gain(self.name, gain, 1)
         self.goal = None if goal is None else check_vector(self.name, "goal", goal, 3)
+        if query is not None and not (isinstance(query, WorldQuery) and query.world is world
+                                      and query.influence == math.inf
+                                      and (query.geometries is None
+                                           or geometry in query.geometries)):
+            raise TaskError(f"task {self.name!r}: query must be a WorldQuery of the same "
+                            f"world with influence inf that covers {geometry!r}")
+        self.query = WorldQuery(world, (geometry,)) if query is None else query
         self.active = False
-        self.query_s = 0.0  # [s] wall time of the last World query
 
     def set_goal(self, goal) -> None:
         """New desired position [m] (world) for the deactivation rule eq. 4.20."""
@@ -81,21 +143,19 @@ class CollisionAvoidance(Task):
 
     def rows(self, state) -> TaskRows:
         """``n^T J_p zeta = K_CA (R_o - sigma)`` while active, zero rows otherwise."""
-        t0 = time.perf_counter()
-        dist = self.world.distance(state, self.geometry)
-        self.query_s = time.perf_counter() - t0  # [s] the World's query, for timing splits
+        row = self.query.nearest(state, self.geometry)  # [., obstacle, d, p, n, p_o, J]
+        sigma, point = float(row[2]), row[3:6]
         was = self.active
-        active = self.update_activation(dist.distance, dist.normal, dist.point_robot)
-        info = {"distance": dist.distance, "obstacle": dist.obstacle, "active": active,
-                "switched": active != was, "point": dist.point_robot}
+        active = self.update_activation(sigma, row[6:9], point)
+        info = {"distance": sigma, "obstacle": self.world.obstacle_names[int(row[1])],
+                "active": active, "switched": active != was, "point": point.copy()}
         if not active:
             return TaskRows.empty(self.name, state.robot.nv, self.kind, info)
-        J = dist.J[None]  # n^T J_p(point_robot) at this state
-        v = self.gain * (self.radius - dist.distance)
+        v = self.gain * (self.radius - sigma)
         if not math.isfinite(v[0]):  # the World's rows are finite: a gain set to NaN?
             raise TaskError(f"task {self.name!r}: desired rate not finite (gain "
                             f"{self.gain!r}, R_o {self.radius!r})")
-        return TaskRows(self.name, J, v, v, self.kind, info)
+        return TaskRows(self.name, row[None, kernels.COLUMNS:], v, v, self.kind, info)
 
 
 class VelocityDamper(Task):
@@ -106,6 +166,8 @@ class VelocityDamper(Task):
     ``safety`` is d_s [m], ``gain`` xi [m/s]. ``geometries`` lists CAPs and/or modules;
     None means the whole body (every CAP and every module). With d_dot = 0 at d = d_s, a
     kinematic loop that honours the rows never brings d below d_s (for small steps).
+    Its World query is :attr:`query` (a :class:`WorldQuery`), which an owner may run
+    first to time it.
     """
 
     def __init__(self, world, geometries: Sequence[str] | None = None, influence: float = 1.0,
@@ -119,13 +181,12 @@ class VelocityDamper(Task):
             raise TaskError(f"task {name!r}: safety distance d_s = {self.safety} must be "
                             f"below the influence distance d_i = {self.influence}")
         self.gain = _positive(name, "gain xi", gain)
-        self.query_s = 0.0  # [s] wall time of the last World query
+        self.query = WorldQuery(world, self.geometries, self.influence)
+        self._lower: np.ndarray = np.zeros(0)  # -inf per row (reused while the count holds)
 
     def rows(self, state) -> TaskRows:
         """``-J_d zeta <= xi (d - d_s) / (d_i - d_s)`` for the pairs closer than d_i."""
-        t0 = time.perf_counter()
-        D = self.world.distances(state, self.geometries, influence=self.influence)
-        self.query_s = time.perf_counter() - t0  # [s] the World's query, for timing splits
+        D = self.query.at(state)
         info = {"distances": D}
         if len(D) == 0:
             return TaskRows.empty(self.name, state.robot.nv, self.kind, info)
@@ -133,8 +194,10 @@ class VelocityDamper(Task):
         if not math.isfinite(b.sum()):  # the World's rows are finite: a gain set to NaN?
             raise TaskError(f"task {self.name!r}: damper bounds not finite (gain "
                             f"{self.gain!r}, d_s {self.safety!r}, d_i {self.influence!r})")
-        return TaskRows(self.name, -D.J, np.full(len(D), -np.inf), b, self.kind,
-                                info)
+        if len(self._lower) != len(D):
+            self._lower = np.full(len(D), -np.inf)
+            self._lower.setflags(write=False)
+        return TaskRows(self.name, -D.J, self._lower, b, self.kind, info)
 
 
 def collision_avoidance_tasks(world, geometries: Sequence[str] = ("cap_e", "cap_b", "cap_r"),

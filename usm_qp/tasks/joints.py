@@ -63,7 +63,8 @@ class JointLimits(FeedbackTask):
         hi = robot.joint_upper if upper is None else check_vector(name, "upper", upper, n)
         margin = as_float(margin, f"task {name!r}: margin", ge=0.0, error=TaskError)
         if np.any(lo + margin > hi - margin):
-            raise TaskError(f"task {name!r}: a lower limit exceeds its upper limit")
+            raise TaskError(f"task {name!r}: a lower limit exceeds its upper limit (after a "
+                            f"margin of {margin:g} rad on each side)")
         self.set_bounds(lo + margin, hi - margin)
         self._J = _joint_selector(robot.nv)
 

@@ -31,7 +31,7 @@ class LinearTask(Task):
     def __init__(self, J, v, name: str = "linear"):
         super().__init__(name, TaskKind.EQUALITY)
         self.J = _check_matrix(name, "J", J)
-        self.v = check_vector(name, "v", v, self.J.shape[0])
+        self.v = check_vector(name, "v (one entry per row of J)", v, self.J.shape[0])
         self._rows = TaskRows(name, self.J, self.v, self.v, self.kind)
 
     @property
@@ -63,7 +63,7 @@ class LinearInequality(Task):
                           allow_inf=True)
         if b.shape != (self.A.shape[0],):
             raise TaskError(f"task {name!r}: b has shape {b.shape}, expected "
-                            f"({self.A.shape[0]},)")
+                            f"({self.A.shape[0]},) (one entry per row of A)")
         if b.size and not b.min() > -np.inf:  # False for NaN too
             raise TaskError(f"task {name!r}: b contains NaN or -inf (no zeta meets it)")
         self.b = b

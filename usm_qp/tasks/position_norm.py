@@ -27,6 +27,8 @@ class PositionNorm(FeedbackTask):
         self.frame = frame
         self.frame_index = robot.frame_id(frame)  # FrameNotFound on a bad name
         super().__init__(name, 1, gain=gain, rate=rate)
+        if desired is None:  # set_target's None keeps the norm; here there is none yet
+            raise TaskError(f"task {name!r}: desired norm must be a number >= 0, got None")
         self.set_target(point, desired)
 
     def set_target(self, point, desired: float | None = None) -> None:

@@ -70,6 +70,7 @@ class SelfCollision(Task):
         self.robot = robot
         self._last = None  # (distances, active mask) of the last switched rows
         self._none = (np.zeros((0, robot.nv)), np.zeros(0))  # no rows (read-only use)
+        self._query = (None, None, None)  # (state, its q, distances) of the last query
 
     @property
     def feedback_gain(self) -> float:
@@ -89,6 +90,19 @@ class SelfCollision(Task):
         """Forget the last activation (start of a new run)."""
         self._last = None
 
+    def distances(self, state: KinematicState):
+        """The pairs closer than d_i at ``state`` (:meth:`ModulePairs.query`), queried once
+        per state update (a KinematicState gets a new ``q`` at each), so an owner can run
+        the query first and time it; :meth:`rows` reads the same result."""
+        if getattr(state, "robot", None) is not self.robot:
+            raise StateError(f"task {self.name!r}: state must be a KinematicState of the "
+                             "robot this task was built for (robot.state(q))")
+        last_state, last_q, D = self._query
+        if state is not last_state or state.q is not last_q:
+            D = self.pairs.query(state, self.influence)
+            self._query = (state, state.q, D)
+        return D
+
     def rows(self, state: KinematicState) -> TaskRows:
         """The damper rows ``-J_d zeta <= K (d - d_s)`` of the pairs closer than d_i, or
         the switched form's ``J_d zeta = K (d_s - d)`` of its active pairs.
@@ -97,10 +111,7 @@ class SelfCollision(Task):
         ``minimum`` (their smallest d, inf when none) and, switched, ``active`` (a mask
         over those distances' rows).
         """
-        if getattr(state, "robot", None) is not self.robot:
-            raise StateError(f"task {self.name!r}: state must be a KinematicState of the "
-                             "robot this task was built for (robot.state(q))")
-        D = self.pairs.query(state, self.influence)
+        D = self.distances(state)
         d = D.distance
         info = {"distances": D, "minimum": float(d.min()) if len(d) else np.inf}
         if self.form == "switched":

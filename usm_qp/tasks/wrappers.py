@@ -19,6 +19,7 @@ class JointsOnly(Task):
         super().__init__(f"{task.name}[joints]" if name is None else name, task.kind)
         self.task = task
         self.needs_state = task.needs_state
+        self.robot = getattr(task, "robot", None)  # the robot the wrapped task reads
 
     def rows(self, state) -> TaskRows:
         """The wrapped task's rows with the six base columns set to zero."""
