@@ -14,7 +14,9 @@ hits them all alike:
 * **closed loop**: :func:`usm_qp.simulation.runner.run` of the scenario's controller and
   simulator for at most ``--duration`` simulated seconds (collision avoidance ends at its
   goal); real-time factor = simulated time / ``RunLog.wall_s``; the controller's split is
-  the median of ``ControlOutput.timing``;
+  the median of ``ControlOutput.timing``; 'physics + loop' is the mean wall time per
+  tick outside the controller's timed parts (wall_s minus the sum of every tick's
+  ``ControlOutput.timing``, over the ticks), beside bare physics per tick;
 * **ratio** = closed-loop RTF / bare-physics RTF, the share of the wall time that MuJoCo
   itself needs (1.0: the controller, hydrodynamics and loop cost nothing).
 
@@ -64,8 +66,9 @@ class Case:
     rtf: list[float] = field(default_factory=list)
     bare_rtf: list[float] = field(default_factory=list)
     split_us: list[np.ndarray] = field(default_factory=list)  # TIMING_PARTS medians
-    controller_us: list[float] = field(default_factory=list)
-    tick_us: list[float] = field(default_factory=list)  # wall per tick
+    controller_us: list[float] = field(default_factory=list)  # median tick's controller
+    loop_us: list[float] = field(default_factory=list)  # mean wall per tick - controller
+    bare_tick_us: list[float] = field(default_factory=list)  # bare physics per tick
     simulated_s: float = 0.0
 
     @property
@@ -141,9 +144,13 @@ def closed_loop(case: Case) -> None:
     case.simulated_s = n * dt
     case.rtf.append(n * dt / log.wall_s)
     case.bare_rtf.append(bare.rtf())
-    case.tick_us.append(log.wall_s / n * 1e6)
     case.split_us.append(np.median(log.timing, axis=0) * 1e6)
-    case.controller_us.append(float(np.median(log.timing.sum(axis=1))) * 1e6)
+    controller = log.timing.sum(axis=1)
+    case.controller_us.append(float(np.median(controller)) * 1e6)
+    # both means: a median controller tick against the mean wall per tick would count
+    # the controller's slow ticks (its distribution's tail) as loop time
+    case.loop_us.append((log.wall_s - float(controller.sum())) / n * 1e6)
+    case.bare_tick_us.append(dt / case.bare_rtf[-1] * 1e6)
 
 
 def measure(all_cases: list[Case], repeat: int) -> None:

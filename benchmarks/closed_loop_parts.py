@@ -1,5 +1,7 @@
 """The collision-avoidance controller's tick against the sum of its parts timed alone.
 
+    .venv/bin/python benchmarks/closed_loop_parts.py [SCENARIO ...] [--ticks 3000]
+
 Used by ``benchmarks/closed_loop.py``. A closed-loop run of the scenario with the HQP
 (velocity dampers) records its states (q, zeta, t) and commanded wrenches tau_c; then, on
 those states, in the same process and taking turns tick by tick:
@@ -55,8 +57,9 @@ def _parts(ctl, robot, state, q, t, dt, tau_c, out: dict) -> object:
     state = robot.state(q, out=state)
     T, _ = ctl.matrices.at(q, state)
     t1 = perf()
-    ctl._watch(state, t, dt)  # targets: untimed, as in the tick
-    ctl._update_targets(state)
+    p_e = state.position("end_effector")  # targets: untimed, as in the tick
+    ctl._watch(p_e, t, dt)
+    ctl._update_targets(p_e, state.position("base"))
     t2 = perf()
     for query in ctl.queries:
         query(state)
@@ -96,3 +99,31 @@ def measure_one(name: str, ticks: int, repeat: int) -> dict:
 def measure(names, ticks: int, repeat: int) -> dict[str, dict]:
     """:func:`measure_one` for each scenario name."""
     return {name: measure_one(name, ticks, repeat) for name in names}
+
+
+def table(results: dict[str, dict]) -> str:
+    """Markdown: per scenario the median tick, each part, their sum and the ratio [us]."""
+    lines = ["| scenario (HQP) | ticks | tick | " + " | ".join(PARTS) + " | sum of parts "
+             "| tick / sum |", "|---|---:|---:|" + "---:|" * len(PARTS) + "---:|---:|"]
+    for name, m in results.items():
+        parts = " | ".join(f"{m[p]:.0f}" for p in PARTS)
+        lines.append(f"| {name} | {m['ticks']} | {m['tick']:.0f} | {parts} | {m['sum']:.0f} "
+                     f"| {m['ratio']:.2f}x |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print :func:`table` for the scenarios asked (default: ca_single_tb, ca_course)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenarios", nargs="*", default=["ca_single_tb", "ca_course"])
+    parser.add_argument("--ticks", type=int, default=3000,
+                        help="ticks of the recorded run (3000: the 30 s of closed_loop.py)")
+    parser.add_argument("--repeat", type=int, default=1, help="passes over the states")
+    args = parser.parse_args(argv)
+    print(table(measure(args.scenarios, args.ticks, args.repeat)))
+
+
+if __name__ == "__main__":
+    main()

@@ -25,18 +25,19 @@ def _median(values) -> float:
 
 
 def table(cases) -> str:
-    """One row per case: RTFs, their ratio, the controller and its split, the rest."""
+    """One row per case: RTFs, their ratio, the controller and its split, the loop beside
+    bare physics."""
     lines = ["| scenario (resolution) | simulated [s] | closed-loop RTF | bare physics RTF | "
              "ratio | controller median [us] | kinematics / collision / solve / allocation "
-             "[us] | physics + loop per tick [us] |",
-             "|---|---:|---:|---:|---:|---:|---|---:|"]
+             "[us] | physics + loop per tick [us] | bare physics per tick [us] |",
+             "|---|---:|---:|---:|---:|---:|---|---:|---:|"]
     for c in cases:
         split = np.median(np.array(c.split_us), axis=0)
-        rest = _median(c.tick_us) - _median(c.controller_us)
         lines.append(f"| {c.label} | {c.simulated_s:.1f} | {_median(c.rtf):.1f} | "
                      f"{_median(c.bare_rtf):.0f} | {_median(c.ratios()):.3f} | "
                      f"{_median(c.controller_us):.0f} | "
-                     f"{' / '.join(f'{v:.0f}' for v in split)} | {rest:.0f} |")
+                     f"{' / '.join(f'{v:.0f}' for v in split)} | {_median(c.loop_us):.0f} | "
+                     f"{_median(c.bare_tick_us):.0f} |")
     return "\n".join(lines)
 
 
@@ -90,7 +91,10 @@ def page(cases, parts, args, elapsed: float) -> str:
         "beside MuJoCo. The controller split is the median of each part of "
         "`ControlOutput.timing` (kinematics: state, T(q), M11(q); collision: the tick's "
         "World query; solve: targets, rows, resolution, dynamic controller; allocation); "
-        "'physics + loop' is the wall time per tick that is not the controller's.", "",
+        "'physics + loop' is the mean wall time per tick outside those parts (MuJoCo, "
+        "thruster lag, hydrodynamics, the runner's bookkeeping, building the controller's "
+        "output), beside bare physics per tick (mj_step alone, right after the closed "
+        "loop's own step, so on warm caches).", "",
         table(cases), "", "## The collision-avoidance tick against its parts", "",
         "Each part timed alone on the states of a closed-loop run "
         "(`benchmarks/closed_loop_parts.py`), the tick and its parts taking turns:", "",

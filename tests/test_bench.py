@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from usm_qp.bench import (
@@ -49,7 +50,8 @@ def test_quick_plan_keeps_every_backend_where_a_qp_is_reached():
     ca = [j for j in jobs if j.scenario == "ca_single_tb" and j.resolution == "hqp"]
     assert _triples(ca) == {("hqp", a, b) for b in backends for a in ("pinv", "qp")}
     pf = [j for j in jobs if j.scenario == "pf_waypoints_cc_on" and j.resolution == "hqp"]
-    assert _triples(pf) == {("hqp", "pinv", "-")} | {("hqp", "qp", b) for b in backends}
+    assert _triples(pf) == {("hqp", "pinv", "-"), ("hqp", "qp", "daqp")}  # no QP but the
+    # allocation's: one back-end
     assert {j.resolution for j in jobs} == {"srmtp", "hqp", "weighted", "-"}
     assert all(j.duration_s is not None for j in jobs)
 
@@ -60,8 +62,9 @@ def test_plan_reads_the_kind_from_the_scenario_not_its_file_name(tmp_path):
     fake.write_text(keeping.replace('name = "station_keeping"', 'name = "ca_fake"'))
     planned = plan_scenario(fake, backends=["daqp", "osqp"])
     assert planned.name == "ca_fake" and not planned.use.has_stack
-    assert _triples(planned.jobs) == {("-", "pinv", "-"), ("-", "qp", "daqp"),
-                                      ("-", "qp", "osqp")}
+    assert _triples(planned.jobs) == {("-", "pinv", "-"), ("-", "qp", "daqp")}
+    assert _triples(plan_scenario(fake, backends=["osqp"]).jobs) == {
+        ("-", "pinv", "-"), ("-", "qp", "osqp")}  # the first one named, without daqp
     path_text = (TASKS_DIR / "pf_waypoints_cc_on.toml").read_text()
     other = tmp_path / "my_case.toml"
     other.write_text(path_text)
@@ -93,6 +96,72 @@ def test_left_out_combinations_give_identical_runs(name, variants):
     first = _outcome(rows[0])
     for row in rows[1:]:
         assert _outcome(row) == first
+
+
+def test_the_allocation_backend_alone_changes_a_run_only_within_its_tolerance(monkeypatch):
+    """Where the allocation's QP is the run's only QP the planner keeps one back-end: the
+    others give the same run to their tolerance (the allocation QP's answer is unique),
+    on a run whose allocations do reach the QP; the pinv allocation, kept, differs."""
+    from usm_qp.control import saturated_qp
+
+    calls: dict[str, int] = {}
+    real = saturated_qp.solve_qp
+
+    def counting(*args, solver, **kwargs):
+        calls[solver] = calls.get(solver, 0) + 1
+        return real(*args, solver=solver, **kwargs)
+
+    monkeypatch.setattr(saturated_qp, "solve_qp", counting)
+    name = "pf_waypoints_cc_on"
+    kept = _triples(plan_scenario(name).jobs)
+    variants = [("srmtp", "qp", b) for b in ("daqp", "quadprog", "osqp", "clarabel")]
+    assert [v in kept for v in variants] == [True, False, False, False]
+    rows = [run_job(_job(name, *v, duration=10.0)) for v in variants]
+    assert all(calls.get(b, 0) >= 50 for _, _, b in variants), calls  # the QP is reached
+    first = _outcome(rows[0])
+    for row in rows[1:]:
+        other = _outcome(row)
+        assert np.allclose(other["track"], first["track"], rtol=0.0, atol=1e-6)
+        assert other["thrust_integral"] == pytest.approx(first["thrust_integral"], rel=1e-6)
+        numbers = {k for k, v in first["metrics"].items() if isinstance(v, float)}
+        assert numbers and {k: v for k, v in other["metrics"].items() if k not in numbers} \
+            == {k: v for k, v in first["metrics"].items() if k not in numbers}
+        for key in numbers:
+            assert other["metrics"][key] == pytest.approx(first["metrics"][key], rel=1e-6,
+                                                          abs=1e-9), key
+    pinv = _outcome(run_job(_job(name, "srmtp", "pinv", "-", duration=10.0)))
+    assert not np.allclose(pinv["track"], first["track"], rtol=0.0, atol=1e-3)
+
+
+def test_the_weighted_qp_backend_on_equality_tasks_changes_a_run_only_within_tolerance(
+        monkeypatch):
+    """On a stack of equality tasks only the weighted QP is unconstrained with one optimum:
+    with the pinv allocation (no other QP) the planner keeps one back-end, and the others,
+    each solving every tick's QP, give the same run to their tolerance."""
+    from usm_qp.resolutions.recovery import LevelSolver
+
+    calls: dict[str, int] = {}
+    real = LevelSolver.solve
+
+    def counting(self, *args, **kwargs):
+        calls[self.solver] = calls.get(self.solver, 0) + 1
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(LevelSolver, "solve", counting)
+    name = "pf_waypoints_cc_on"
+    kept = _triples(plan_scenario(name).jobs)
+    variants = [("weighted", "pinv", b) for b in ("daqp", "osqp", "clarabel")]
+    assert [v in kept for v in variants] == [True, False, False]
+    assert {("weighted", "qp", b) for b in available_solvers()} <= kept
+    rows = [run_job(_job(name, *v, duration=5.0)) for v in variants]
+    assert all(calls.get(b, 0) >= 400 for _, _, b in variants), calls  # a QP every tick
+    first = _outcome(rows[0])
+    for row in rows[1:]:
+        other = _outcome(row)
+        assert np.allclose(other["track"], first["track"], rtol=0.0, atol=1e-5)
+        assert other["thrust_integral"] == pytest.approx(first["thrust_integral"], rel=1e-6)
+        assert other["metrics"]["path_deviation_integral"] == pytest.approx(
+            first["metrics"]["path_deviation_integral"], rel=1e-6)
 
 
 def test_a_kept_combination_does_differ():
@@ -277,3 +346,21 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
     progress.update(jobs[0], rows[0])
     elapsed = time.perf_counter() - progress.start
     assert progress.eta_s() == pytest.approx(elapsed / 3, rel=0.2, abs=0.05)
+
+
+def test_every_shipped_scenario_has_a_headline_metric_in_its_rows():
+    """The overview colours each scenario by a metric of its own kind (not the controller's
+    tick): every shipped scenario's row carries one of the headline metrics, a number."""
+    from usm_qp.bench.figures import HEADLINES, TIMING_HEADLINE, headline
+    from usm_qp.scenarios.catalog import shipped_scenarios
+
+    names = {h[0] for h in HEADLINES}
+    kinds = {}
+    for shipped in shipped_scenarios():
+        row = run_job(plan_scenario(shipped.name, backends=["daqp"], duration_s=0.2).jobs[0])
+        metric, _, _ = headline([row], shipped.name)
+        assert metric != TIMING_HEADLINE[0] and metric in names, shipped.name
+        assert np.isfinite(row["metrics"][metric]), shipped.name
+        kinds[shipped.name] = metric
+    assert kinds["drift"] == "depth_drift_m" and kinds["surge"] == "final_surge_speed_mps"
+

@@ -138,8 +138,6 @@ COLLISION = [
 ]
 
 TASK_NAME = Arg(name(optional=True), TaskError, "name")
-CA = "usm_qp/tasks/collision_avoidance.py (being reworked): "
-CA_WORLD = CA + "world is not checked (anything is taken until rows())"
 WORLD_ARG = Arg(instance(WORLD, extra_bad=[SCENE, ROBOT]), TaskError, "world")
 COLLISION_TASKS = [
     Case("CollisionAvoidance", CollisionAvoidance, {
@@ -149,8 +147,7 @@ COLLISION_TASKS = [
         "geometry": Arg(choice(COLLIDERS), (TaskError, ModelError), "geometry"),
         "radius": Arg(vector(1, gt=0.0, lo=0.1, broadcast=True), TaskError, "radius"),
         "gain": Arg(vector(1, ge=0.0, broadcast=True), TaskError, "gain"),
-        "goal": Arg(vector(3, optional=True), TaskError, "goal"), "name": TASK_NAME},
-         known={"world": CA_WORLD, "geometry": CA + "geometry is not checked until rows()"}),
+        "goal": Arg(vector(3, optional=True), TaskError, "goal"), "name": TASK_NAME}),
     Case("CollisionAvoidance.set_goal", CollisionAvoidance(WORLD).set_goal, {"goal": None},
          {"goal": Arg(vector(3, optional=True), TaskError, "goal")}),
     Case("VelocityDamper", VelocityDamper, {
@@ -161,9 +158,7 @@ COLLISION_TASKS = [
         "influence": Arg(vector(1, gt=0.1, lo=0.2, broadcast=True), TaskError, "influence"),
         "safety": Arg(number(0.0, 0.9, ge=0.0, lt=1.0), TaskError, "safety"),
         "gain": Arg(vector(1, gt=0.0, lo=0.1, broadcast=True), TaskError, "gain"),
-        "name": Arg(name(), TaskError, "name")},
-         known={"world": CA_WORLD, "geometries": CA + "geometries is not checked (a string "
-                "or a number is taken) until rows()"}),
+        "name": Arg(name(), TaskError, "name")}),
     Case("SelfCollision", SelfCollision, {
         "robot": ROBOT, "safety": 0.05, "influence": 0.3, "gain": 0.5, "form": "damper",
         "pairs": None, "name": "self_collision"}, {
@@ -173,8 +168,7 @@ COLLISION_TASKS = [
         "gain": Arg(number(0.1, 2.0, gt=0.0), TaskError, "gain"),
         "form": Arg(choice(["damper", "switched"]), TaskError, "form"),
         "pairs": Arg(MODULE_PAIRS, TaskError, "pairs"), "name": Arg(name(), TaskError, "name")},
-         examples=20, known={"safety": "usm_qp/tasks/self_collision.py (being reworked): a "
-                             "safety above the influence distance is blamed on influence"}),
+         examples=20),
     Case("SelfCollision.distances", SelfCollision(ROBOT).distances, {"state": STATE}, {
         "state": Arg(instance(STATE, extra_bad=[OTHER.state(OTHER.neutral()), ROBOT]),
                      StateError, "state")}),
@@ -184,17 +178,14 @@ COLLISION_TASKS = [
         "robot": Arg(instance(ROBOT, extra_bad=[STATE]), TaskError, "robot"),
         "frame": Arg(choice(ROBOT.frame_names), FrameNotFound, "frame"),
         "goal": Arg(vector(3), TaskError, "point"),
-        "gain": Arg(vector(1, ge=0.0, broadcast=True), TaskError, "gain"), "name": TASK_NAME},
-         known={"name": CA + "an empty or array name is taken for None (name or ...)"}),
+        "gain": Arg(vector(1, ge=0.0, broadcast=True), TaskError, "gain"), "name": TASK_NAME}),
     Case("collision_avoidance_tasks", collision_avoidance_tasks, {
         "world": WORLD, "geometries": ("cap_e", "cap_b"), "radius": 1.0, "gain": 1.0,
         "goal": None}, {
         "world": WORLD_ARG,
         "geometries": Arg(fixed(["cap_e", ["nope"], [1], 1, None], [(), ["cap_e"], COLLIDERS]),
                           (TaskError, ModelError), ("geometries", "geometry")),
-        "radius": Arg(vector(1, gt=0.0, lo=0.1, broadcast=True), TaskError, "radius")},
-         known={"world": CA_WORLD, "geometries": CA + "geometries is not checked (a string "
-                "is iterated, a number raises TypeError)"}),
+        "radius": Arg(vector(1, gt=0.0, lo=0.1, broadcast=True), TaskError, "radius")}),
 ]
 
 GUIDANCE = [

@@ -158,9 +158,7 @@ CONTROL = [
     Case("OpenLoopThrust", OpenLoopThrust, {"thrust": np.zeros(M), "joint_ref": np.zeros(NJ)},
          {"thrust": Arg(vector(M, any_length=True), ControlError, "thrust"),
           "joint_ref": Arg(vector(NJ, any_length=True, optional=True), ControlError,
-                           "joint_ref")},
-         known=dict.fromkeys(("thrust", "joint_ref"), "usm_qp/control/controllers.py (being "
-                             "reworked): an empty vector is taken (found by the simulator)")),
+                           "joint_ref")}),
     Case("StationKeeping", StationKeeping, {
         "robot": ROBOT, "target": pin.SE3.Identity(), "pose_loop": PoseLoop(),
         "dynamic": DynamicController(), "allocator": Fresh(_allocator),
@@ -210,8 +208,6 @@ CONTROL = [
         "form": Arg(choice(["tasks", "damper"], optional=True), ControlError, "form")}),
 ]
 
-SIM = "usm_qp/simulation/simulator.py (being reworked): "
-ADDED = "usm_qp/control/added_mass.py (being reworked): "
 SIMULATOR = Simulator(ROBOT)
 SIMULATION = [
     Case("HydroParams", lambda rho, axial_added_mass, cross_flow: HydroParams(
@@ -249,45 +245,33 @@ SIMULATION = [
             (0.1, 0.0, 0.0)]), SimulationError, "current"),
         "model_path": Arg(fixed(FILES[1:] + [ROBOTS_DIR / "usm7.xml"], [None, SCENE]),
                           ModelError, ("model_path", "scene", "{value}"))},
-         examples=12, known={
-             "robot": SIM + "robot is not checked (AttributeError on anything else)",
-             "current": SIM + "current is not checked (a tuple is taken; the first step "
-             "raises TypeError)"}),
+         examples=12),
     Case("Simulator.reset", lambda q, zeta: SIMULATOR.reset(q, zeta),
          {"q": ROBOT.neutral(), "zeta": None}, {
              "q": Arg(vector(ROBOT.nq), StateError, "configuration"),
-             "zeta": Arg(vector(ROBOT.nv, optional=True), StateError, "velocity")},
-         known={"zeta": SIM + "zeta is not checked (raw numpy/Pinocchio errors)"}),
+             "zeta": Arg(vector(ROBOT.nv, optional=True), StateError, "velocity")}),
     Case("Simulator.fail_thruster", lambda index, mode: Simulator(ROBOT).fail_thruster(
         index, mode), {"index": 0, "mode": "zero"}, {
         "index": Arg(integer(0, M - 1, ge=0, lt=M), SimulationError, "index"),
-        "mode": Arg(choice(["zero", "stuck"]), SimulationError, "mode")}, examples=12,
-         known={"mode": SIM + "mode is compared with 'in' (a numpy array raises ValueError)"}),
+        "mode": Arg(choice(["zero", "stuck"]), SimulationError, "mode")}, examples=12),
     Case("constant_current", constant_current, {"velocity": (0.1, 0.0, 0.0)}, {
-        "velocity": Arg(vector(3), SimulationError, "velocity")},
-         known={"velocity": SIM + "velocity is not checked (np.asarray: raw errors, NaN, "
-                "any shape taken)"}),
+        "velocity": Arg(vector(3), SimulationError, "velocity")}),
     Case("table_current", table_current, {"times": [0.0, 1.0], "velocities": np.zeros((2, 3))},
          {"times": Arg(vector(2, ge=0.0), SimulationError, "times"),
-          "velocities": Arg(matrix(2, 3), SimulationError, "velocities")},
-         known=dict.fromkeys(("times", "velocities"), SIM + "times and velocities are not "
-                             "checked (raw numpy errors, NaN taken)")),
+          "velocities": Arg(matrix(2, 3), SimulationError, "velocities")}),
     Case("BaseInertia", BaseInertia, {"robot": ROBOT, "params": None}, {
         "robot": Arg(instance(ROBOT, OTHER, extra_bad=[STATE]), ControlError, "robot"),
         "params": Arg(instance(HydroParams(), optional=True, extra_bad=[DynamicParams()]),
-                      ControlError, "params")},
-         known=dict.fromkeys(("robot", "params"), ADDED + "not checked (AttributeError)")),
+                      ControlError, "params")}),
     Case("module_added_mass", module_added_mass, {"module": ROBOT.modules[0], "params": None},
          {"module": Arg(instance(*ROBOT.modules, extra_bad=[ROBOT]), ControlError, "module"),
           "params": Arg(instance(HydroParams(), optional=True, extra_bad=[DynamicParams()]),
-                        ControlError, "params")},
-         known=dict.fromkeys(("module", "params"), ADDED + "not checked (AttributeError)")),
+                        ControlError, "params")}),
     Case("added_mass_table", added_mass_table, {"modules": ROBOT.modules, "params": None}, {
         "modules": Arg(fixed([None, 1, [ROBOT], ROBOT], [ROBOT.modules, ROBOT.modules[:2], []]),
                        ControlError, "modules"),
         "params": Arg(instance(HydroParams(), optional=True, extra_bad=[DynamicParams()]),
-                      ControlError, "params")},
-         known=dict.fromkeys(("modules", "params"), ADDED + "not checked (raw errors)")),
+                      ControlError, "params")}),
     Case("DeadlockMonitor", DeadlockMonitor, {"window": 8.0, "progress": 0.25}, {
         "window": Arg(number(0.0, 20.0, ge=0.0), ControlError, "window"),
         "progress": Arg(number(0.01, 1.0, gt=0.0), ControlError, "progress")}),

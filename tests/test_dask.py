@@ -170,8 +170,8 @@ def test_a_worker_that_dies_mid_run_fails_its_rows_only(cluster, tmp_path, capsy
     killer.start()
     try:
         code = main(["bench", "--dask", cluster.scheduler_address, "--scenario",
-                     "station_keeping", "--backend", "daqp", "--backend", "osqp",
-                     "--backend", "quadprog", "--duration", "2", "--out", str(out)])
+                     "station_keeping", "--scenario", "drift", "--scenario", "surge",
+                     "--backend", "daqp", "--duration", "2", "--out", str(out)])
     finally:
         done.set()
         killer.join()
@@ -187,3 +187,63 @@ def test_a_worker_that_dies_mid_run_fails_its_rows_only(cluster, tmp_path, capsy
     table = (out / "bench.md").read_text()
     assert table.count("failed: worker died") == len(failed)
     assert not (tmp_path / "out.partial.jsonl").exists()  # everything is in bench.json
+
+
+def _run_processes() -> dict[int, int]:
+    """pid -> parent pid of every ``python -m usm_qp.bench.child`` process (Linux /proc)."""
+    found = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                argv = f.read().split(b"\0")
+            with open(f"/proc/{entry}/stat") as f:
+                parent = int(f.read().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+        if b"usm_qp.bench.child" in argv:
+            found[int(entry)] = parent
+    return found
+
+
+def _kill_first_run_process(worker_pids: set[int], stop: threading.Event) -> list[int]:
+    """SIGKILL the first run process seen under one of ``worker_pids``; return its pid."""
+    while not stop.is_set():
+        runs = [pid for pid, parent in _run_processes().items() if parent in worker_pids]
+        if runs:
+            os.kill(runs[0], signal.SIGKILL)
+            return runs[:1]
+        time.sleep(0.02)
+    return []
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds the run processes in /proc")
+def test_a_run_process_killed_mid_run_fails_its_row_only(cluster, tmp_path, capsys):
+    """The process a worker starts for one run dies (SIGKILL): that row says so, the
+    worker lives on and runs the others, and every finished row is kept."""
+    with distributed.Client(cluster.scheduler_address) as client:
+        client.wait_for_workers(2, timeout=60)  # a worker killed by another test is back
+        worker_pids = set(client.run(os.getpid).values())
+    out, done, killed = tmp_path / "out", threading.Event(), []
+    killer = threading.Thread(target=lambda: killed.extend(
+        _kill_first_run_process(worker_pids, done)))
+    killer.start()
+    try:
+        code = main(["bench", "--dask", cluster.scheduler_address, "--scenario",
+                     "station_keeping", "--backend", "daqp", "--duration", "2",
+                     "--out", str(out)])
+    finally:
+        done.set()
+        killer.join()
+    assert killed and code == 0
+    rows = json.loads((out / "bench.json").read_text())["rows"]
+    failed = [r for r in rows if r["status"] != "ok"]
+    assert len(rows) == 2 and len(failed) == 1
+    assert failed[0]["status"] == "failed: the run's process died (killed by SIGKILL)"
+    assert all(r["metrics"] for r in rows if r not in failed)
+    with distributed.Client(cluster.scheduler_address) as client:
+        assert set(client.run(os.getpid).values()) == worker_pids  # no worker died
+    said = [line for line in capsys.readouterr().err.splitlines() if line.startswith("usm-qp:")]
+    assert len(said) == 1 and "1 of 2 runs failed" in said[0]
+    assert (out / "bench.md").read_text().count("failed: the run's process died") == 1

@@ -163,8 +163,6 @@ SCENARIOS = [
         "description": Arg(name(), ConfigError, "description")}),
 ]
 
-REPORT = ("usm_qp/bench/report.py (being reworked): not checked (raw TypeError, "
-          "AttributeError or OSError)")
 BENCH = [
     Case("plan", plan, {"quick": False, "scenarios": ["drift"], "backends": None,
                         "resolutions": None, "allocations": None, "duration_s": 0.02}, {
@@ -212,8 +210,7 @@ BENCH = [
                     "rows")}),
     Case("bench_markdown", bench_markdown, {"rows": [], "command": "usm-qp bench"}, {
         "rows": Arg(fixed([None, 1, [1], "rows"], [[]]), ParameterError, "rows"),
-        "command": Arg(name(), ParameterError, "command")},
-         known=dict.fromkeys(("rows", "command"), REPORT)),
+        "command": Arg(name(), ParameterError, "command")}),
     Case("write_bench", write_bench, {"rows": [], "out": Fresh(_out), "command": "usm-qp bench",
                                       "extra": None, "figures": False}, {
         "rows": Arg(fixed([None, 1, [1], "rows"], [[]]), ParameterError, "rows"),
@@ -221,8 +218,7 @@ BENCH = [
         "command": Arg(name(), ParameterError, "command"),
         "extra": Arg(fixed([1, ["a"], {"a": 1}, {"../a": "x"}], [None, {}, {"a.md": "x"}]),
                      ParameterError, "extra"),
-        "figures": Arg(flag(), ParameterError, "figures")}, examples=6,
-         known=dict.fromkeys(("rows", "out", "command", "extra", "figures"), REPORT)),
+        "figures": Arg(flag(), ParameterError, "figures")}, examples=6),
     Case("write_monte_carlo", write_monte_carlo, {"rows": [], "out": Fresh(_out),
                                                   "command": "usm-qp bench", "worlds": {}}, {
         "rows": Arg(fixed([None, 1, [1], [{}]], [[]]), ParameterError, "rows"),

@@ -9,7 +9,7 @@ names the argument and the problem::
 
 ``what`` is the argument's name as a user reads it (``"HQP: damping"``, ``"task 'x':
 gain"``). These checks run at construction time and at API boundaries, never on a
-control tick's hot path (STYLE: checks in constructors, trusted data below them).
+control tick's hot path (checks in constructors, trusted data below them).
 """
 
 from __future__ import annotations

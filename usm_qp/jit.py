@@ -13,12 +13,15 @@ Compiled code is cached on disk next to the modules (``__pycache__``, or
 loop compiles (or loads) every kernel it will call before its timed loop
 (:func:`usm_qp.simulation.runner.run` warms the controller and the simulator up), under
 :func:`compile_notice`, which prints one line while numba actually compiles, so neither
-the real-time factor nor the controller timings of a first run count compilation.
+the real-time factor nor the controller timings of a first run count compilation; the
+loop then runs under :func:`frozen_heap`, so that they do not count the garbage
+collector walking what the compiler left behind either.
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import sys
 import time
 
@@ -81,3 +84,23 @@ def compile_notice(message: str = "usm-qp: compiling the numerical kernels for t
             seconds = time.perf_counter() - listener.started
             listener.stream.write(f" done ({seconds:.1f} s)\n")
             listener.stream.flush()
+
+
+@contextlib.contextmanager
+def frozen_heap():
+    """Within the block, the objects alive at its start are out of the cyclic garbage
+    collector's sight (``gc.freeze``, after one full collection), and back in it at its
+    end (``gc.unfreeze``).
+
+    For a timed loop after a first compilation: numba's compiler leaves some 100 000
+    objects behind (types, IR, libraries), and every full collection during the loop
+    would walk them: on the README's main job a cold run's loop was a third slower than
+    its warm twin's, and is as fast with the heap frozen (docs/benchmarks.md, first run
+    on a new machine).
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()

@@ -28,7 +28,9 @@ from usm_qp.scenarios.drawing import (  # noqa: E402
 # (metric, label, better): the first one a scenario's rows have is its headline
 HEADLINES = (("path_deviation_integral", "path deviation integral [m s]", "lower"),
              ("min_distance", "closest CAP distance [m]", "higher"),
-             ("position_error_max_m", "largest position error [m]", "lower"))
+             ("position_error_max_m", "largest position error [m]", "lower"),
+             ("depth_drift_m", "largest depth drift [m]", "lower"),
+             ("final_surge_speed_mps", "final surge speed [m/s]", "higher"))
 TIMING_HEADLINE = ("controller_us_median", "controller median tick [us]", "lower")
 RESOLUTION_COLOURS = {"srmtp": "tab:blue", "hqp": "tab:orange", "weighted": "tab:green",
                       "-": "tab:purple"}

@@ -35,7 +35,9 @@ TRACK_POINTS = 400  # samples of the base trajectory kept for the comparison fig
 WARMUP_S = 0.05  # simulated seconds of an untimed warm-up run (5 control ticks at 100 Hz)
 SCENARIO_METRICS = ("path_deviation_integral", "steady_state_deviation", "dock_error_m",
                     "min_distance", "min_distance_whole_body", "collisions", "goal_reached",
-                    "time_to_goal", "position_error_max_m", "deadlocks", "solver_fallbacks")
+                    "time_to_goal", "position_error_max_m", "position_error_final_m",
+                    "depth_drift_m", "final_roll_deg", "final_surge_speed_mps", "deadlocks",
+                    "solver_fallbacks")
 # what a row says about the run's timing and host: differs between equal runs
 TIMING_KEYS = ("wall_s", "realtime_factor", "controller_us_median", "controller_us_p95",
                "controller_us_split", "peak_rss_mb", "host", "pid")
@@ -85,10 +87,12 @@ class BenchJob:
                 f"alloc={self.allocation}")
 
     def row(self) -> dict:
-        """The row's identifying columns (no bundle)."""
+        """The row's identifying columns (no bundle); ``duration_cap_s`` is the longest
+        the run may simulate (the ``--duration`` cap or the file's own duration)."""
         return {"scenario": self.scenario, "resolution": self.resolution,
                 "allocation": self.allocation, "backend": self.backend,
-                "duration_s": self.duration_s, "sets": list(self.sets), "method": self.method}
+                "duration_s": self.duration_s, "duration_cap_s": self.simulated_s,
+                "sets": list(self.sets), "method": self.method}
 
     def overrides(self) -> dict:
         """Keyword overrides of :func:`~usm_qp.scenarios.load_scenario` for this job."""

@@ -15,9 +15,26 @@ never from its file name:
   (closed form, thesis eq. 3.5) and the HQP on a stack of equality tasks only (solved in
   closed form, see :mod:`usm_qp.resolutions.hqp`). Such a run is made once, back-end
   ``-``. The weighted QP always solves a QP.
+* **the allocation's QP is the run's only QP** (the QP allocation with such a resolution,
+  or with no task stack): it is made with one back-end (:data:`ALLOCATION_BACKEND`). The
+  allocation QP's answer is unique (:mod:`usm_qp.control.saturated_qp`: stage 1's least
+  wrench error fixes the wrench T u, its objective being strictly convex in T u; stage
+  2's least effort under that wrench is strictly convex in u), so every back-end returns
+  it to its tolerance and the run is the same to that tolerance; what the back-end
+  changes is the allocation's time, and that is in the rows where the same back-end
+  also serves the resolution (the HQP's and the weighted QP's QP-allocation rows, column
+  ``allocation`` of the controller's split) and in ``benchmarks/allocation.py``.
 
-Every other combination is kept: a back-end that the run does call can change its
-result and its timing. ``--quick`` shortens the runs (:data:`QUICK`) and keeps every
+* **the weighted QP of a stack of equality tasks only, with the pinv allocation**: one
+  back-end (:data:`ALLOCATION_BACKEND`). Without inequality rows that QP is an
+  unconstrained least-squares problem, positive definite (its damping term), so every
+  back-end returns its one optimum to its tolerance; the back-end's time on it is in the
+  weighted QP's rows with the QP allocation, which keep every back-end.
+
+Every other combination is kept: a back-end that the resolution calls can change its
+result (the resolutions' QPs are regularised by as little as 1e-12, so back-ends differ
+within their tolerances along nearly free directions, and each fails in its own way) and
+its timing. ``--quick`` shortens the runs (:data:`QUICK`) and keeps every
 back-end for the HQP but only daqp (or the first one) for SRMTP's allocation and the
 weighted QP. :func:`plan_markdown` writes the plan as a table (docs/benchmarks.md).
 """
@@ -42,6 +59,22 @@ from usm_qp.tasks.base import TaskKind
 
 # scenario name -> simulated duration [s] for --quick (None: the file's own)
 QUICK = {"ca_single_tb": 30.0, "pf_waypoints_cc_on": 60.0, "station_keeping": 20.0}
+# the back-end of a run whose only QP is the allocation's (module docstring)
+ALLOCATION_BACKEND = "daqp"
+# what the plan leaves out, and why (printed under the plan's table)
+LEFT_OUT = (
+    "open loop (no allocator): nothing varies, one run",
+    "no task stack: the resolution is never called, so no resolution axis",
+    "a resolution that reaches no QP (SRMTP, thesis eq. 3.5; the HQP on equality tasks "
+    "only, closed form) with the pinv allocation: no back-end, one run",
+    f"the allocation's QP as the run's only QP: one back-end ({ALLOCATION_BACKEND}); its "
+    "answer is unique (least effort among the least wrench errors), so back-ends agree to "
+    "their tolerance, and its time per back-end is in the HQP and weighted-QP rows",
+    "the weighted QP of a stack of equality tasks only with the pinv allocation: one "
+    f"back-end ({ALLOCATION_BACKEND}); that QP has no constraint and one optimum, so "
+    "back-ends agree to their tolerance, and its time per back-end is in the weighted QP's "
+    "QP-allocation rows",
+)
 
 
 @dataclass(frozen=True)
@@ -54,14 +87,19 @@ class ScenarioUse:
     qp_resolutions: tuple[str, ...]
 
     @property
+    def inequalities(self) -> bool:
+        """Whether the stack has inequality (or set) rows: the HQP reaches a QP only then."""
+        return "hqp" in self.qp_resolutions
+
+    @property
     def kind(self) -> str:
         """A short description for the plan table."""
         if not self.allocates:
             return "open loop"
         if not self.has_stack:
             return "allocation only"
-        eq_only = "hqp" not in self.qp_resolutions
-        return "task stack, equality tasks only" if eq_only else "task stack with inequalities"
+        return "task stack with inequalities" if self.inequalities \
+            else "task stack, equality tasks only"
 
 
 def _build(scenario: Scenario, resolution: str, robot: Robot):
@@ -106,13 +144,16 @@ def _combinations(use: ScenarioUse, backends: list[str], quick: bool):
     """(resolution, allocation, back-end) triples of one scenario (module docstring)."""
     if not use.allocates:
         return [("-", "-", "-")]
+    first = [b for b in backends if b == ALLOCATION_BACKEND] or backends[:1]
     if not use.has_stack:
-        return [("-", "pinv", "-"), *(("-", "qp", b) for b in backends)]
-    first = [b for b in backends if b == "daqp"] or backends[:1]
+        return [("-", "pinv", "-"), *(("-", "qp", b) for b in first)]
     triples = []
     for resolution in RESOLUTIONS:
-        names = backends if (resolution == "hqp" or not quick) else first
-        pinv = names if resolution in use.qp_resolutions else ["-"]
+        reaches = resolution in use.qp_resolutions
+        names = backends if reaches and (resolution == "hqp" or not quick) else first
+        # pinv: no back-end at all, or (an unconstrained QP: every back-end gives its one
+        # optimum) one back-end, or every back-end where the QP has inequality rows
+        pinv = ["-"] if not reaches else first if not use.inequalities else names
         triples += [(resolution, "pinv", b) for b in pinv]
         triples += [(resolution, "qp", b) for b in names]
     return triples
@@ -219,4 +260,5 @@ def plan_markdown(planned: list[PlannedScenario], n_backends: int) -> str:
         lines.append(f"| {p.name} | {p.use.kind} | {reached} | {len(p.jobs)} | {naive} |")
     total = sum(len(p.jobs) for p in planned)
     lines.append(f"| **total** | | | **{total}** | {naive * len(planned)} |")
-    return "\n".join(lines) + "\n"
+    return ("\n".join(lines) + "\n\nLeft out of the cross product:\n\n"
+            + "\n".join(f"- {why}" for why in LEFT_OUT) + "\n")

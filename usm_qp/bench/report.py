@@ -9,9 +9,42 @@ import os
 import time
 from pathlib import Path
 
+from usm_qp.checks import as_bool, as_name
+from usm_qp.errors import ParameterError
 from usm_qp.scenarios.folders import replacing_folder
 
 FIGURE_KEYS = ("track", "scene")  # what a row carries for the figures only
+ROW_KEYS = ("scenario", "resolution", "backend", "allocation", "status")  # every row's
+OK_ROW_KEYS = ("metrics", "thrust_integral", "controller_us_median", "controller_us_p95",
+               "controller_us_split", "realtime_factor", "peak_rss_mb")  # a run's that ran
+
+
+def check_rows(rows, what: str) -> list[dict]:
+    """``rows`` if they are bench rows (:func:`usm_qp.bench.run_bench`'s dicts: the keys
+    of ROW_KEYS, and OK_ROW_KEYS when their status is "ok"), else a ParameterError."""
+    if not isinstance(rows, list | tuple):
+        raise ParameterError(f"{what}: rows must be a list of bench rows (run_bench's), got "
+                             f"{type(rows).__name__}")
+    for i, r in enumerate(rows):
+        if not isinstance(r, dict):
+            raise ParameterError(f"{what}: rows[{i}] must be a bench row (a dict), got {r!r:.60}")
+        keys = ROW_KEYS + (OK_ROW_KEYS if r.get("status") == "ok" else ())
+        missing = [k for k in keys if k not in r]
+        if missing:
+            raise ParameterError(f"{what}: rows[{i}] lacks {', '.join(missing)}")
+    return list(rows)
+
+
+def _check_extra(extra, what: str) -> dict[str, str]:
+    """``extra`` (relative file name -> text, inside the folder) or {} for None."""
+    if extra is None:
+        return {}
+    if not isinstance(extra, dict) or not all(
+            isinstance(k, str) and isinstance(v, str) and k and not Path(k).is_absolute()
+            and ".." not in Path(k).parts for k, v in extra.items()):
+        raise ParameterError(f"{what}: extra must map file names inside the folder to texts, "
+                             f"got {extra!r:.80}")
+    return extra
 
 
 def fmt_cell(value) -> str:
@@ -41,6 +74,11 @@ def bench_markdown(rows: list[dict], command: str, figures: list[str] = ()) -> s
     """The Markdown table of a bench run (one row per run; failed runs say why), with
     the ``figures`` (file names beside it: the overview first, after the intro line;
     the comparisons after the table)."""
+    rows = check_rows(rows, "bench_markdown")
+    command = as_name(command, "bench_markdown: command")
+    if not isinstance(figures, list | tuple) or not all(isinstance(f, str) for f in figures):
+        raise ParameterError(f"bench_markdown: figures must be a list of file names, got "
+                             f"{figures!r:.80}")
     keys = sorted({k for r in rows if r["status"] == "ok" for k in r["metrics"]})
     head = ["scenario", "resolution", "back-end", "allocation", *keys, "thrust [N s]",
             "ctrl median [us]", "p95 [us]", "kin/col/solve/alloc [us]", "RTF", "peak MB",
@@ -85,14 +123,22 @@ def write_bench(rows: list[dict], out: Path, command: str, extra: dict[str, str]
                 figures: bool = True) -> list[Path]:
     """bench.json, bench.md, overview.png and one comparison figure per scenario (unless
     ``figures`` is False) and the ``extra`` files (relative name -> text), atomically."""
+    rows = check_rows(rows, "write_bench")
+    command = as_name(command, "write_bench: command")
+    extra = _check_extra(extra, "write_bench")
+    figures = as_bool(figures, "write_bench: figures")
+    if not isinstance(out, str | Path) or not str(out):
+        raise ParameterError(f"write_bench: out must be a folder path, got {out!r}")
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"write_bench: out {out} exists and is not a folder")
     with replacing_folder(out) as tmp:
         clean = [{k: v for k, v in r.items() if k not in FIGURE_KEYS} for r in rows]
         (tmp / "bench.json").write_text(json.dumps({"command": command, "rows": clean},
                                                    indent=1) + "\n")
         names = _write_figures(rows, tmp) if figures else []
         (tmp / "bench.md").write_text(bench_markdown(rows, command, names))
-        for name, text in (extra or {}).items():
+        for name, text in extra.items():
             (tmp / name).parent.mkdir(parents=True, exist_ok=True)
             (tmp / name).write_text(text)
     return sorted(out.iterdir())

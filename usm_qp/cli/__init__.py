@@ -6,8 +6,11 @@ One module per subcommand: ``report``, ``run``, ``replay``, ``scenarios``, ``ben
 from __future__ import annotations
 
 import argparse
+import io
+import os
 import shlex
 import sys
+import warnings
 from importlib import metadata
 
 from usm_qp.reports.display import choose_gl_backend
@@ -19,6 +22,8 @@ from usm_qp.cli.common import Parser, check_writable  # noqa: E402
 from usm_qp.errors import UsmQpError  # noqa: E402
 
 __all__ = ["build_parser", "check_writable", "main"]
+
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: stdout's reader went away
 
 DESCRIPTION = """\
 Inverse kinematics and motion control of underwater swimming manipulators (snake robots
@@ -61,13 +66,50 @@ def build_parser() -> Parser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the CLI: ``usm-qp: warning: ...`` on one line of
+    stderr (the category named when it is not the project's own)."""
+    text = " ".join(str(message).split())
+    if not category.__module__.startswith("usm_qp"):
+        text += f" ({category.__name__})"
+    (file or sys.stderr).write(f"usm-qp: warning: {text}\n")
+
+
+def _stdout_gone() -> int:
+    """The reader of stdout went away (``usm-qp scenarios | head -1``): point stdout at
+    /dev/null, so that the flush at exit raises nothing, and return 141 (128 + SIGPIPE,
+    the status a shell reports for a command killed by a closed pipe)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, io.UnsupportedOperation):  # stdout without a descriptor
+        pass
+    return EXIT_BROKEN_PIPE
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run a subcommand; user errors print one line and return 2."""
-    argv = sys.argv[1:] if argv is None else list(argv)
+    """Entry point: run a subcommand; user errors print one line and return 2; warnings
+    print one line each; a closed stdout pipe returns 141 quietly."""
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warning
+    try:
+        status = _main(sys.argv[1:] if argv is None else list(argv))
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return status
+    except BrokenPipeError:
+        return _stdout_gone()
+    finally:
+        warnings.showwarning = shown
+
+
+def _main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     args.command_line = shlex.join(["usm-qp", *argv])
     try:
         return args.func(args)
+    except BrokenPipeError:
+        raise
     except UsmQpError as e:
         sys.stderr.write(f"usm-qp: error: {e}\n")
         return 2

@@ -30,6 +30,7 @@ OUT.partial.jsonl."""
 EXAMPLES = """\
   usm-qp bench --quick                        # a few minutes, results/bench/
   usm-qp bench --plan                         # what would run, and how many
+  usm-qp bench --plan --workers 2 --estimate-from results/bench10/bench.json
   usm-qp bench --scenario ca_course --backend daqp --backend proxqp
   usm-qp bench --monte-carlo 50 --seed 1 --workers 8
   usm-qp bench --dask tcp://scheduler:8786    # on a cluster (docs/dask.md)
@@ -48,6 +49,9 @@ def add_parser(sub, allocations, resolutions, methods) -> None:
                        help="run on the Dask cluster at ADDRESS instead (docs/dask.md)")
     bench.add_argument("--plan", action="store_true",
                        help="print the plan (runs per scenario) and exit without running")
+    bench.add_argument("--estimate-from", action="append", default=[], metavar="BENCH_JSON",
+                       help="with --plan: estimate the wall time from an earlier bench's "
+                            "rows (bench.json or OUT.partial.jsonl; repeatable)")
     bench.add_argument("--scenario", action="append", default=[],
                        help="only this scenario, a shipped name or a file (repeatable)")
     bench.add_argument("--backend", action="append", default=[],
@@ -141,16 +145,29 @@ def run_command(args: argparse.Namespace) -> int:
         return _monte_carlo(args, out)
     planned = plan_scenarios(args.quick, args.scenario, args.backend, args.resolution,
                              args.allocation, args.duration)
+    jobs = [j for p in planned for j in p.jobs]
     if args.plan:
         print(plan_markdown(planned, len(args.backend or available_solvers())), end="")
+        if args.estimate_from:
+            print(_estimate(args, jobs))
         return 0
+    if args.estimate_from:
+        raise ConfigError("--estimate-from goes with --plan (it estimates, it runs nothing)")
     check_writable(out)
-    rows = _run(args, [j for p in planned for j in p.jobs], out)
+    rows = _run(args, jobs, out)
     if rows is None:
         return 130
     write_bench(rows, out, _command(args))
     _report(rows, out, "bench.json, bench.md and comparison figures")
     return 0
+
+
+def _estimate(args: argparse.Namespace, jobs) -> str:
+    """The estimate line of ``--plan --estimate-from`` (usm_qp.bench.estimate)."""
+    from usm_qp.bench.estimate import estimate_bench, read_rows
+
+    rows = [row for path in args.estimate_from for row in read_rows(path)]
+    return estimate_bench(jobs, rows, args.workers).line()
 
 
 def _monte_carlo(args: argparse.Namespace, out: Path) -> int:

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from usm_qp.cli.common import add_subcommand, check_writable
@@ -95,9 +97,45 @@ def _output(args: argparse.Namespace, name: str) -> Path:
     return Path(f"results/{name}")
 
 
-def _watched_run(scenario, args: argparse.Namespace, video: Path | None):
-    """Run the scenario with the viewer / video / progress bar asked for; the result, and
-    the simulated time at which the viewer's window was closed (None: it was not)."""
+class InterruptStop:
+    """An on-tick callback that ends the run cleanly at the first tick after a Ctrl-C
+    (SIGINT), so that what was simulated so far is written, as when the viewer's window
+    is closed (``stopped_by`` "interrupt" in metrics.json); a second Ctrl-C interrupts
+    at once. Use it as a context manager: it holds the SIGINT handler while the run goes
+    (in the main thread only; elsewhere it never stops a run)."""
+
+    name = "interrupt"
+
+    def __init__(self):
+        self.at: float | None = None  # simulated time of the tick that stopped [s]
+        self.asked = False
+        self._previous = None
+
+    def __enter__(self) -> InterruptStop:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+    def _handler(self, signum, frame) -> None:
+        self.asked = True  # the next Ctrl-C goes to the handler before this one
+        signal.signal(signal.SIGINT, self._previous or signal.default_int_handler)
+
+    def __call__(self, tick) -> bool:
+        if self.asked and self.at is None:
+            self.at = tick.t
+        return self.asked
+
+
+def _watched_run(scenario, args: argparse.Namespace, video: Path | None,
+                 interrupt: InterruptStop):
+    """Run the scenario with the viewer / video / progress bar asked for (and ``interrupt``
+    watching for Ctrl-C); the result, and the simulated time at which the viewer's window
+    was closed (None: it was not)."""
     from usm_qp.scenarios.runner import load_robot, run_scenario
 
     robot = load_robot(scenario)
@@ -111,7 +149,7 @@ def _watched_run(scenario, args: argparse.Namespace, video: Path | None):
     watch = open_watchers(model, decorations, viewer=args.viewer, speed=check_speed(args),
                           video=video, progress_s=scenario.duration_s, label=scenario.name)
     try:
-        result = run_scenario(scenario, robot, on_tick=watch.callbacks)
+        result = run_scenario(scenario, robot, on_tick=[*watch.callbacks, interrupt])
     except BaseException:
         watch.close(finished=False)
         raise
@@ -134,7 +172,8 @@ def run_command(args: argparse.Namespace) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
         video = Path(tmp) / "video.mp4" if args.video else None
-        result, closed_at = _watched_run(scenario, args, video)
+        with InterruptStop() as interrupt:
+            result, closed_at = _watched_run(scenario, args, video, interrupt)
         write_outputs(result, out, formats=tuple(dict.fromkeys(("npz", *args.format))),
                       extra_files={"video.mp4": video} if video else None,
                       command=getattr(args, "command_line", None))
@@ -142,5 +181,8 @@ def run_command(args: argparse.Namespace) -> int:
     if closed_at is not None:
         sys.stderr.write(f"usm-qp: viewer closed at t = {closed_at:.2f} s; the results hold "
                          "the run up to then\n")
+    if interrupt.at is not None:
+        sys.stderr.write(f"usm-qp: interrupted at t = {interrupt.at:.2f} s; the results hold "
+                         "the run up to then\n")
     print(f"wrote {out}/: {', '.join(sorted(p.name for p in out.iterdir()))}")
-    return 0
+    return 130 if interrupt.at is not None else 0

@@ -40,9 +40,27 @@ class AddedMassParams(Params):
                                 "fraction of its displaced water rho V [-]", ge=0.0, le=1.0)
 
 
+def _params(params, what: str) -> AddedMassParams:
+    """``params`` (AddedMassParams or a subclass such as HydroParams), or the defaults."""
+    if params is None:
+        return AddedMassParams()
+    if not isinstance(params, AddedMassParams):
+        raise ControlError(f"{what}: params must be AddedMassParams or HydroParams (rho, "
+                           f"axial_added_mass), got {type(params).__name__}")
+    return params
+
+
+def _module(module, what: str) -> Module:
+    if not isinstance(module, Module):
+        raise ControlError(f"{what}: module must be a robot module (Robot.modules), got "
+                           f"{type(module).__name__}")
+    return module
+
+
 def module_added_mass(module: Module, params: AddedMassParams | None = None) -> np.ndarray:
     """Diagonal of M_A,i [kg, kg, kg, kg m^2, kg m^2, kg m^2] about the module centre."""
-    p = params or AddedMassParams()
+    module = _module(module, "module_added_mass")
+    p = _params(params, "module_added_mass")
     cross = p.rho * np.pi * module.radius**2 * module.length
     rot = cross * module.length**2 / 12.0
     return np.array([p.axial_added_mass * (p.rho * module.volume), cross, cross, 0.0, rot, rot])
@@ -51,7 +69,13 @@ def module_added_mass(module: Module, params: AddedMassParams | None = None) -> 
 def added_mass_table(modules: Sequence[Module],
                      params: AddedMassParams | None = None) -> np.ndarray:
     """(n_modules, 6) diagonals of every module's added mass, in module order."""
-    return np.array([module_added_mass(m, params) for m in modules])
+    if not isinstance(modules, Sequence) or isinstance(modules, str):
+        raise ControlError(f"added_mass_table: modules must be a list of robot modules "
+                           f"(Robot.modules), got {type(modules).__name__}")
+    for m in modules:
+        _module(m, "added_mass_table: modules")
+    params = _params(params, "added_mass_table")
+    return np.array([module_added_mass(m, params) for m in modules]).reshape(-1, 6)
 
 
 class BaseInertia:
@@ -66,8 +90,11 @@ class BaseInertia:
     """
 
     def __init__(self, robot: Robot, params: AddedMassParams | None = None):
+        if not isinstance(robot, Robot):
+            raise ControlError(f"BaseInertia: robot must be a usm_qp.Robot, got "
+                               f"{type(robot).__name__}")
         self.robot = robot
-        self.params = params or AddedMassParams()
+        self.params = _params(params, "BaseInertia")
         self.table = added_mass_table(robot.modules, self.params)
         self.model = pin.Model(robot.model)  # our own copy with augmented inertias
         self.joint_ids = []

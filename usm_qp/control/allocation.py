@@ -324,7 +324,8 @@ class ThrustAllocator:
         counts[0] += 1
         counts[1] += used_qp
         counts[2] += saturated
-        error = float(np.sqrt(((T @ u - tau) ** 2).sum()))
+        residual = T @ u - tau
+        error = math.sqrt(residual @ residual)  # ||T u - tau||, without norm's overhead
         return AllocationResult(u, error, saturated, elapsed, used_qp, self._fallback,
                                 at_limit)
 
@@ -350,6 +351,11 @@ def _per_thruster(limit: float | tuple[float, ...], m: int, what: str) -> np.nda
 
 def _checked_demand(T, tau) -> tuple[np.ndarray, np.ndarray]:
     """T (6, m) and tau (6,) as float arrays; StateError for shapes or NaN/inf."""
+    if type(T) is np.ndarray and type(tau) is np.ndarray and T.dtype == np.float64 \
+            and tau.dtype == np.float64 and T.ndim == 2 and T.shape[0] == 6 \
+            and T.shape[1] >= 1 and tau.shape == (6,) \
+            and math.isfinite(float(T.sum()) + float(tau.sum())):
+        return T, tau  # a controller's own T(q) and tau_c: no conversion
     try:
         T, tau = np.asarray(T), np.asarray(tau)
     except ValueError as e:  # ragged nests

@@ -49,6 +49,7 @@ from pydantic import model_validator
 
 from usm_qp.checks import as_vector
 from usm_qp.collision import World
+from usm_qp.control.added_mass import AddedMassParams
 from usm_qp.control.allocation import ThrustAllocator
 from usm_qp.control.controllers import (
     BaseMatrices,
@@ -183,11 +184,15 @@ def rear_points(robot: Robot, world) -> set[str]:
 
 
 class CollisionAvoidanceController(Controller):
-    """Reactive CA towards a goal [m] for the end effector (thesis fig. 4.10)."""
+    """Reactive CA towards a goal [m] for the end effector (thesis fig. 4.10).
+
+    ``hydro``: the added-mass model of M11 (rho, axial added mass; the simulator's
+    HydroParams fit; None: the defaults).
+    """
 
     def __init__(self, robot: Robot, world, goal, resolution: Resolution,
                  dynamic: DynamicController, allocator: ThrustAllocator,
-                 params: AvoidanceParams | None = None):
+                 params: AvoidanceParams | None = None, hydro: AddedMassParams | None = None):
         if params is not None and not isinstance(params, AvoidanceParams):
             raise ControlError(f"CollisionAvoidanceController: params must be an "
                                f"AvoidanceParams, got {type(params).__name__}")
@@ -210,8 +215,9 @@ class CollisionAvoidanceController(Controller):
         self.params = p = params or AvoidanceParams()
         self.form = p.form or ("tasks" if isinstance(resolution, SRMTP) else "damper")
         self.points = self._points()
-        self.matrices = BaseMatrices(robot, owner="CollisionAvoidanceController")
+        self.matrices = BaseMatrices(robot, owner="CollisionAvoidanceController", hydro=hydro)
         self.inertia = self.matrices.inertia
+        self._joint_lower, self._joint_upper = robot.joint_lower, robot.joint_upper  # once
         self.joint_ref: np.ndarray | None = None  # from the first q seen (the initial joints)
         self.reached_at: float | None = None  # when the goal was reached [s]
         self.monitor = DeadlockMonitor(p.deadlock_time, p.deadlock_progress)
@@ -281,9 +287,9 @@ class CollisionAvoidanceController(Controller):
         for task in self.ca_tasks:
             task.set_goal(target)  # eq. 4.20 compares with the direction being steered to
 
-    def _watch(self, state, t: float, dt: float) -> None:
-        """Deadlock detection and escape: steer tau_D to a sub-goal beside the obstacle."""
-        p_e = state.position("end_effector")
+    def _watch(self, p_e: np.ndarray, t: float, dt: float) -> None:
+        """Deadlock detection and escape: steer tau_D to a sub-goal beside the obstacle
+        (``p_e`` [m]: the end effector's position at the tick)."""
         to_goal = _norm(p_e - self.goal)
         if self.subgoal is not None:
             self.escape_time += dt
@@ -303,13 +309,14 @@ class CollisionAvoidanceController(Controller):
         """Deadlocks detected so far."""
         return len(self.deadlock_times)
 
-    def _update_targets(self, state) -> None:
-        """Cap the directional rate; face the target with zero roll."""
+    def _update_targets(self, p_e: np.ndarray, p_b: np.ndarray) -> None:
+        """Cap the directional rate; face the target with zero roll (``p_e``, ``p_b``
+        [m]: the end effector's and the base's positions at the tick)."""
         p = self.params
         target = self.goal if self.subgoal is None else self.subgoal
-        sigma = _norm(state.position("end_effector") - target)
+        sigma = _norm(p_e - target)
         self.directional.gain[:] = min(p.directional_gain, p.cruise_speed / max(sigma, 1e-9))
-        heading = target - state.position("base")
+        heading = target - p_b
         if _norm(heading) > 1e-6:
             # desired_rotation builds a rotation (eq. 4.4): set, not re-validated per tick
             self.orientation.target = desired_rotation(heading)
@@ -322,15 +329,15 @@ class CollisionAvoidanceController(Controller):
         their result. Also records the goal's arrival (``reached_at``); the kinematic part
         of :meth:`__call__`, usable on its own in a kinematic loop.
         """
-        self._watch(state, t, dt)
-        self._update_targets(state)
+        p_e = state.position("end_effector")  # read once for the watch, targets, arrival
+        self._watch(p_e, t, dt)
+        self._update_targets(p_e, state.position("base"))
         t0 = time.perf_counter()
         for query in self.queries:
             query(state)
         self.collision_s = time.perf_counter() - t0
         solution = self.resolution.solve_levels(self.stack.evaluate(state))
-        if self.reached_at is None and _norm(
-                state.position("end_effector") - self.goal) < self.params.goal_tolerance:
+        if self.reached_at is None and _norm(p_e - self.goal) < self.params.goal_tolerance:
             self.reached_at = t
             self.done = self.params.stop_at_goal
         return solution.zeta
@@ -345,8 +352,8 @@ class CollisionAvoidanceController(Controller):
         zeta_r = self.reference(state, t, dt)
         V_r = zeta_r[:6]
         joint_ref = self.joint_ref + zeta_r[6:] * dt  # clipped to the joint limits
-        self.joint_ref = np.minimum(np.maximum(joint_ref, self.robot.joint_lower, out=joint_ref),
-                                    self.robot.joint_upper, out=joint_ref)
+        self.joint_ref = np.minimum(np.maximum(joint_ref, self._joint_lower, out=joint_ref),
+                                    self._joint_upper, out=joint_ref)
         tau_c = self.dynamic.wrench(M11, zeta[:6], V_r, _NO_ACCELERATION, dt)
         t2 = time.perf_counter()
         result = self.allocator.allocate(T, tau_c)

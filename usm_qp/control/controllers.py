@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from usm_qp.checks import as_float, as_vector
-from usm_qp.control.added_mass import BaseInertia
+from usm_qp.control.added_mass import AddedMassParams, BaseInertia
 from usm_qp.control.allocation import AllocationResult, ThrustAllocator
 from usm_qp.control.dynamic import DynamicController, PoseLoop
 from usm_qp.errors import ControlError, ModelError
@@ -124,20 +124,29 @@ class BaseMatrices:
     :meth:`at` computes them again only when some joint has moved more than
     ``reuse_tol`` [rad] since they were last computed; ``reuse_tol = 0`` recomputes
     whenever the joints changed at all (to the bit), which keeps a controller's commands
-    exactly those of a computation every tick.
+    exactly those of a computation every tick. ``hydro``: the water's rho and axial
+    added mass for M11 (:class:`~usm_qp.control.added_mass.AddedMassParams`, or the
+    simulator's HydroParams, so that controller and plant share one model; None: the
+    defaults).
     """
 
-    def __init__(self, robot: Robot, reuse_tol: float = 0.0, owner: str = "BaseMatrices"):
-        self.inertia = BaseInertia(robot)
+    def __init__(self, robot: Robot, reuse_tol: float = 0.0, owner: str = "BaseMatrices",
+                 hydro: AddedMassParams | None = None):
+        self.inertia = BaseInertia(robot, hydro)
         self.reuse_tol = as_float(reuse_tol, f"{owner}: reuse_tol [rad]", ge=0.0,
                                   error=ControlError)
         self._joints: np.ndarray | None = None  # the joints T and M11 were computed at
+        self._joint_bytes = b""  # their bytes: reuse_tol 0 compares these (to the bit)
         self._T = self._M11 = None
 
     def fresh(self, q: np.ndarray) -> bool:
         """Whether T and M11 of the last computation hold for q (joints within tol)."""
         joints = self._joints
-        return joints is not None and float(np.max(np.abs(q[7:] - joints))) <= self.reuse_tol
+        if joints is None:
+            return False
+        if self.reuse_tol == 0.0:  # equal to the bit: one bytes comparison, no arrays
+            return np.asarray(q[7:], dtype=float).tobytes() == self._joint_bytes
+        return float(np.max(np.abs(q[7:] - joints))) <= self.reuse_tol
 
     @property
     def last(self) -> tuple[np.ndarray, np.ndarray]:
@@ -148,7 +157,8 @@ class BaseMatrices:
         """(T, M11) at q, ``state`` the KinematicState of q (read only when recomputing)."""
         if not self.fresh(q):
             self._T, self._M11 = state.thruster_matrix(), self.inertia.matrix(q)
-            self._joints = np.array(q[7:])
+            self._joints = np.array(q[7:], dtype=float)
+            self._joint_bytes = self._joints.tobytes()
         return self._T, self._M11
 
 
@@ -160,6 +170,10 @@ class OpenLoopThrust(Controller):
         self.joint_ref = (None if joint_ref is None else
                           as_vector(joint_ref, "OpenLoopThrust: joint_ref [rad]",
                                     error=ControlError))
+        for what, v in (("thrust [N] (one per thruster)", self.thrust),
+                        ("joint_ref [rad] (one per joint)", self.joint_ref)):
+            if v is not None and not len(v):  # the simulator checks the lengths
+                raise ControlError(f"OpenLoopThrust: {what} is empty")
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         return ControlOutput(self.thrust.copy(), self.joint_ref)
@@ -174,12 +188,13 @@ class StationKeeping(Controller):
     T(q) and M11(q) are base-frame quantities that depend on the joint angles only; with
     ``reuse_tol`` > 0 [rad] they are recomputed (one KinematicState, one CRBA) only when
     some joint has moved more than that since, and the base pose comes straight from q.
-    ``reuse_tol = 0`` recomputes every tick.
+    ``reuse_tol = 0`` recomputes every tick. ``hydro``: the added-mass model of M11
+    (:class:`BaseMatrices`).
     """
 
     def __init__(self, robot: Robot, target: pin.SE3, pose_loop: PoseLoop,
                  dynamic: DynamicController, allocator: ThrustAllocator, joint_ref,
-                 reuse_tol: float = 0.0):
+                 reuse_tol: float = 0.0, hydro: AddedMassParams | None = None):
         if not isinstance(target, pin.SE3):
             raise ControlError(f"StationKeeping: target must be a pinocchio.SE3, got "
                                f"{type(target).__name__}")
@@ -193,7 +208,7 @@ class StationKeeping(Controller):
         self.allocator = check_allocator(allocator, "StationKeeping")
         self.joint_ref = as_vector(joint_ref, "StationKeeping: joint_ref [rad]",
                                    robot.n_joints, error=ControlError)
-        self.matrices = BaseMatrices(robot, reuse_tol, "StationKeeping")
+        self.matrices = BaseMatrices(robot, reuse_tol, "StationKeeping", hydro)
         self.inertia, self.reuse_tol = self.matrices.inertia, self.matrices.reuse_tol
         base_frame = robot.model.frames[robot.frame_id("base")]
         if base_frame.parentJoint != 1:

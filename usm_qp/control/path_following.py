@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from usm_qp.control.added_mass import AddedMassParams
 from usm_qp.control.allocation import ThrustAllocator
 from usm_qp.control.controllers import (
     BaseMatrices,
@@ -62,12 +63,14 @@ class PathFollowing(Controller):
     ``configuration`` None: the configuration controller is off (joints held).
     ``reuse_tol`` [rad]: T(q) and M11(q) are recomputed only when some joint has moved
     more than this (:class:`~usm_qp.control.controllers.BaseMatrices`; 0: whenever the
-    joints changed).
+    joints changed). ``hydro``: the added-mass model of M11 (rho, axial added mass; the
+    simulator's HydroParams fit).
     """
 
     def __init__(self, robot: Robot, guidance: LineOfSightGuidance, dynamic: DynamicController,
                  allocator: ThrustAllocator, resolution: Resolution | None = None,
-                 configuration: ConfigurationParams | None = None, reuse_tol: float = 0.0):
+                 configuration: ConfigurationParams | None = None, reuse_tol: float = 0.0,
+                 hydro: AddedMassParams | None = None):
         if not isinstance(guidance, LineOfSightGuidance):
             raise ControlError(f"PathFollowing: guidance must be a LineOfSightGuidance, got "
                                f"{type(guidance).__name__}")
@@ -89,8 +92,9 @@ class PathFollowing(Controller):
         self.allocator = check_allocator(allocator, "PathFollowing")
         self.resolution = resolution
         self.configuration = configuration
-        self.matrices = BaseMatrices(robot, reuse_tol, "PathFollowing")
+        self.matrices = BaseMatrices(robot, reuse_tol, "PathFollowing", hydro)
         self.inertia = self.matrices.inertia
+        self._joint_lower, self._joint_upper = robot.joint_lower, robot.joint_upper  # once
         self.joint_ref: np.ndarray | None = None  # from the first q seen (the initial joints)
         self.last_guidance = None
         self._state = None  # one KinematicState, updated in place each tick
@@ -113,17 +117,18 @@ class PathFollowing(Controller):
         posture = JointPosture(robot, gain=c.posture_gain)
         self.stack = Stack([[JointsOnly(self.front), JointsOnly(self.rear)], posture])
 
-    def _configuration_step(self, state, v_los: np.ndarray, dt: float) -> None:
-        """Resolve the front/rear tasks (eq. 4.14-4.15), integrate the joint references."""
-        p_b, R_b = state.position("base"), state.rotation("base")
+    def _configuration_step(self, state, p_b: np.ndarray, R_b: np.ndarray, v_los: np.ndarray,
+                            dt: float) -> None:
+        """Resolve the front/rear tasks (eq. 4.14-4.15), integrate the joint references
+        (``p_b``, ``R_b``: the base's position [m] and rotation R_b^I at ``state``)."""
         p_f, p_r = end_references(p_b, R_b, v_los, self.configuration.curve_factor,
                                   self.front_length, self.rear_length)
         # end_references computes finite points (eq. 4.7-4.9): set, not re-validated
         self.front.desired, self.rear.desired = p_f, p_r
         qdot = self.resolution.solve(self.stack, state).zeta[6:]
         joint_ref = self.joint_ref + qdot * dt  # clipped to the joint limits
-        self.joint_ref = np.minimum(np.maximum(joint_ref, self.robot.joint_lower, out=joint_ref),
-                                    self.robot.joint_upper, out=joint_ref)
+        self.joint_ref = np.minimum(np.maximum(joint_ref, self._joint_lower, out=joint_ref),
+                                    self._joint_upper, out=joint_ref)
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         t0 = time.perf_counter()
@@ -132,11 +137,12 @@ class PathFollowing(Controller):
             self.joint_ref = np.array(q[7:], dtype=float)
         T, M11 = self.matrices.at(q, state)
         t1 = time.perf_counter()
-        g = self.guidance.update(state.position("base"), state.rotation("base"))
+        p_b, R_b = state.position("base"), state.rotation("base")  # read once per tick
+        g = self.guidance.update(p_b, R_b)
         self.last_guidance = g
         self.done = self.guidance.params.stop_at_end and g.finished
         if self.configuration is not None:
-            self._configuration_step(state, g.v_los, dt)
+            self._configuration_step(state, p_b, R_b, g.v_los, dt)
         tau_c = self.dynamic.wrench(M11, zeta[:6], g.V_ref, _NO_ACCELERATION, dt)
         t2 = time.perf_counter()
         result = self.allocator.allocate(T, tau_c)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from usm_qp import solvers
+import usm_qp.solvers as solvers
 from usm_qp.solvers import QPSolveError
 
 STAGE1_REG = 1e-9  # keeps stage 1 strictly convex (only used for unreachable demands)
@@ -68,13 +68,33 @@ class Factors:
         return int(np.sum(s > 1e-9 * max(s[0], 1.0)))
 
 
+def _interval_minimum(n: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
+    """argmin z^2 s.t. lower <= n z <= upper, z a scalar: the QP of
+    :func:`exact_allocation` for a one-dimensional null space, in closed form.
+
+    Each row with n_i != 0 bounds z to an interval; 0 clipped to their intersection is
+    the minimiser. An empty intersection (or a row n_i = 0 whose bounds exclude 0) has
+    no solution: then the midpoint of the (crossed) bounds comes back, which the caller's
+    bound check rejects, as it rejects an infeasible QP's answer.
+    """
+    moving = np.abs(n) > 1e-12
+    a, b = lower[moving] / n[moving], upper[moving] / n[moving]
+    lo = float(np.minimum(a, b).max(initial=-np.inf))
+    hi = float(np.maximum(a, b).min(initial=np.inf))
+    if lo <= hi:
+        return min(max(0.0, lo), hi)
+    return 0.5 * (lo + hi)
+
+
 def exact_allocation(f: Factors, tau: np.ndarray, lb, ub,
                      solver: str) -> tuple[np.ndarray | None, bool]:
     """Least-effort exact solution in bounds, or None: u = T^+ tau + N z, min ||z||.
 
     Since T^+ tau is orthogonal to the null space N of T, ||u||^2 = ||T^+ tau||^2 +
     ||z||^2, so the small QP in z (dimension m - rank) is stage 2 of the cascade for a
-    demand that stage 1 meets exactly. Returns (u, used_qp).
+    demand that stage 1 meets exactly; of dimension 1 (one thruster more than T's rank,
+    the common case) it is solved in closed form (:func:`_interval_minimum`). Returns
+    (u, used_qp): used_qp is True whenever that QP was needed.
     """
     T = f.T
     # fast path: T^T (T T^T + 1e-12 I)^-1 tau is T^+ tau whenever it reproduces tau
@@ -91,13 +111,16 @@ def exact_allocation(f: Factors, tau: np.ndarray, lb, ub,
     N = Vt[rank:].T
     if N.shape[1] == 0:
         return None, False
-    G = np.vstack((N, -N))
-    h = np.concatenate((ub - u0, u0 - lb))
-    try:
-        z = solve_qp(np.eye(N.shape[1]), np.zeros(N.shape[1]), G=G, h=h, solver=solver)
-    except RuntimeError:  # infeasible: the bounds exclude every exact solution
-        return None, True
-    u = u0 + N @ z
+    if N.shape[1] == 1:  # one free direction: the QP's feasible set is an interval
+        u = u0 + N[:, 0] * _interval_minimum(N[:, 0], lb - u0, ub - u0)
+    else:
+        G = np.vstack((N, -N))
+        h = np.concatenate((ub - u0, u0 - lb))
+        try:
+            z = solve_qp(np.eye(N.shape[1]), np.zeros(N.shape[1]), G=G, h=h, solver=solver)
+        except RuntimeError:  # infeasible: the bounds exclude every exact solution
+            return None, True
+        u = u0 + N @ z
     if np.all(u >= lb - 1e-9) and np.all(u <= ub + 1e-9):
         return np.clip(u, lb, ub), True
     return None, True
@@ -133,5 +156,5 @@ def saturated_allocation(f: Factors, tau: np.ndarray, lb, ub, weights: np.ndarra
     return u2, True
 
 
-__all__ = ["STAGE1_REG", "Factors", "QPSolveError", "exact_allocation", "saturated_allocation",
-           "solve_qp"]
+__all__ = ["STAGE1_REG", "Factors", "QPSolveError", "exact_allocation",
+           "saturated_allocation", "solve_qp"]

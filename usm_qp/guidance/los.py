@@ -31,8 +31,7 @@ from usm_qp.guidance.path import WaypointPath
 from usm_qp.params import F, Params
 
 UPRIGHT_ROLL = np.pi  # thesis 4.1.1: zero roll for a z-down body in a z-up world
-_R_UPRIGHT = pin.utils.rotate("x", UPRIGHT_ROLL)  # R_x(pi) of eq. 4.4
-_R_UPRIGHT.setflags(write=False)
+_UPRIGHT_COS, _UPRIGHT_SIN = math.cos(UPRIGHT_ROLL), math.sin(UPRIGHT_ROLL)  # of R_x(pi)
 
 
 class GuidanceParams(Params):
@@ -112,9 +111,13 @@ def _clamp_warning(path: WaypointPath, switch_distance: float, clamped, used) ->
 
 def los_vector(p_base: np.ndarray, a: np.ndarray, n: np.ndarray, lookahead: float) -> np.ndarray:
     """v_LOS = d + Delta n with d the shortest vector from the base to the line (eq. 4.1-4.2)."""
+    return _cross_track(p_base, a, n) + lookahead * n
+
+
+def _cross_track(p_base: np.ndarray, a: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """d of eq. 4.1: the shortest vector from the base to the line through a along n."""
     rel = a - p_base
-    d = rel - (rel @ n) * n
-    return d + lookahead * n
+    return rel - (rel @ n) * n
 
 
 def desired_rotation(v_los: np.ndarray) -> np.ndarray:
@@ -122,12 +125,18 @@ def desired_rotation(v_los: np.ndarray) -> np.ndarray:
 
     After the roll of pi about the inertial x axis, psi is the angle of v_LOS projected
     onto the new xy plane, and theta the angle between the twice-rotated x axis and v_LOS.
+    The product is written out (a tick's hot path), with R_x(pi)'s cos and sin as
+    floating point has them (sin(pi) ~ 1e-16 picks the heading of a vertical v_LOS).
     """
-    R_x = _R_UPRIGHT
-    v1 = R_x.T @ v_los
-    psi = np.arctan2(v1[1], v1[0])
-    theta = np.arctan2(-v1[2], np.hypot(v1[0], v1[1]))
-    return R_x @ pin.utils.rotate("z", psi) @ pin.utils.rotate("y", theta)
+    C, S = _UPRIGHT_COS, _UPRIGHT_SIN
+    x, y, z = float(v_los[0]), float(v_los[1]), float(v_los[2])
+    y, z = C * y + S * z, C * z - S * y  # v1 = R_x(pi)^T v_LOS
+    psi = math.atan2(y, x)
+    theta = math.atan2(-z, math.hypot(x, y))
+    c, s, ct, st = math.cos(psi), math.sin(psi), math.cos(theta), math.sin(theta)
+    return np.array([[c * ct, -s, c * st],  # R_x(pi) [R_z(psi) R_y(theta)], row by row
+                     [C * s * ct + S * st, C * c, C * s * st - S * ct],
+                     [S * s * ct - C * st, S * c, S * s * st + C * ct]])
 
 
 @dataclass(frozen=True)
@@ -190,12 +199,12 @@ class LineOfSightGuidance:
         p_base = np.asarray(p_base, dtype=float)
         along = self._advance(p_base)
         a, n, length = self._segments[self.segment]
-        v = los_vector(p_base, a, n, self.params.lookahead)
+        d = _cross_track(p_base, a, n)  # los_vector's d, kept for |d|
+        v = d + self.params.lookahead * n
         R_d = desired_rotation(v)
-        omega = self.params.attitude_gain * pin.log3(R_base.T @ R_d)
-        V_ref = np.concatenate(((self.params.surge_speed, 0.0, 0.0), omega))
+        V_ref = np.empty(6)
+        V_ref[:3] = (self.params.surge_speed, 0.0, 0.0)
+        V_ref[3:] = self.params.attitude_gain * pin.log3(R_base.T @ R_d)
         last = self.segment == len(self._segments) - 1
-        rel = a - p_base
-        d = rel - (rel @ n) * n
         cross = math.sqrt(d @ d)  # |d| (np.linalg.norm's sqrt(d . d), without its overhead)
         return GuidanceOutput(V_ref, R_d, v, self.segment, cross, last and along >= length)

@@ -1,4 +1,4 @@
-"""The one place where MuJoCo's state conventions meet Pinocchio's (SPEC section 2).
+"""The one place where MuJoCo's state conventions meet Pinocchio's (docs/robot.md).
 
 MuJoCo's free joint stores the base quaternion as (w, x, y, z) and its linear velocity
 in world coordinates; Pinocchio stores (x, y, z, w) and the body-frame twist, which is

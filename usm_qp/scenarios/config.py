@@ -31,7 +31,6 @@ from pydantic import (
     model_validator,
 )
 
-from usm_qp import solvers
 from usm_qp.checks import as_name
 from usm_qp.control.allocation import AllocationParams
 from usm_qp.control.collision_avoidance import AvoidanceParams
@@ -46,6 +45,7 @@ from usm_qp.scenarios.modes import check_control_mode
 from usm_qp.scenarios.wording import key_error
 from usm_qp.simulation.faults import FaultParams
 from usm_qp.simulation.hydrodynamics import HydroParams
+from usm_qp.solvers import get_backend
 
 ResolutionName = Literal["srmtp", "hqp", "weighted"]
 RESOLUTIONS = get_args(ResolutionName)
@@ -60,7 +60,7 @@ def table_field(table: type[Params], description: str):
 
 def _installed_solver(name: str) -> str:
     """A QP back-end name the registry of :mod:`usm_qp.solvers` has installed."""
-    solvers.get_backend(name)  # SolverNotFound (a ValueError) names the installed ones
+    get_backend(name)  # SolverNotFound (a ValueError) names the installed ones
     return name
 
 

@@ -94,7 +94,8 @@ def build_path_following(robot: Robot, scenario: Scenario, q0: np.ndarray) -> Pa
     c = scenario.configuration
     return PathFollowing(robot, build_guidance(scenario, q0), build_dynamic(scenario),
                          build_allocator(scenario, robot), build_resolution(scenario),
-                         c if c.enabled else None)
+                         c if c.enabled else None, hydro=scenario.hydrodynamics,
+                         reuse_tol=scenario.control.reuse_tol_rad)
 
 
 def build_world(scenario: Scenario) -> World:
@@ -126,4 +127,5 @@ def build_collision_avoidance(robot: Robot, scenario: Scenario,
     allocator = build_allocator(scenario, robot)
     with blame(scenario, "avoidance.points"):
         return CollisionAvoidanceController(robot, world, scenario.avoidance.goal, resolution,
-                                            dynamic, allocator, scenario.avoidance)
+                                            dynamic, allocator, scenario.avoidance,
+                                            hydro=scenario.hydrodynamics)

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from usm_qp.control.controllers import TIMING_PARTS
 from usm_qp.kinematics.robot import UPRIGHT_QUAT_XYZW
-from usm_qp.simulation.runner import RunLog
+from usm_qp.simulation.runner import STOPPED_BY_CONTROLLER, RunLog
 
 _UPRIGHT = pin.Quaternion(UPRIGHT_QUAT_XYZW).toRotationMatrix()
 
@@ -49,6 +49,20 @@ def _mode_metrics(mode: str, log: RunLog, q0: np.ndarray, diagnostics: dict) -> 
     return {}
 
 
+def stopped_by(mode: str, log: RunLog) -> str:
+    """Why the run ended: ``"duration"`` (it ran its whole duration), ``"goal"`` (the
+    collision-avoidance controller reached its goal), ``"path_end"`` (path following
+    reached the end of its path), ``"controller"`` (another controller said it was done),
+    or the name of the on-tick callback that ended it (``"viewer"``: the window was
+    closed; ``"interrupt"``: Ctrl-C in ``usm-qp run``)."""
+    if log.stopped_by is None:
+        return "duration"
+    if log.stopped_by == STOPPED_BY_CONTROLLER:
+        return {"collision_avoidance": "goal", "path_following": "path_end"}.get(
+            mode, STOPPED_BY_CONTROLLER)
+    return log.stopped_by
+
+
 def compute_metrics(scenario, log: RunLog, q0: np.ndarray, diagnostics: dict) -> dict:
     """metrics.json content: the common figures plus those of the scenario's control mode."""
     dt = 1.0 / scenario.simulation.control_hz
@@ -59,6 +73,7 @@ def compute_metrics(scenario, log: RunLog, q0: np.ndarray, diagnostics: dict) ->
         "solver": scenario.allocation.solver,
         "resolution": scenario.resolution,
         "duration_s": float(len(log.t) * dt),
+        "stopped_by": stopped_by(scenario.control.mode, log),
         "realtime_factor": float(len(log.t) * dt / log.wall_s),
         "controller_time_us": {
             "median": float(np.median(total)),

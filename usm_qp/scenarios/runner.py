@@ -113,7 +113,7 @@ def station_target(scenario: Scenario, q0: np.ndarray) -> pin.SE3:
 def _station_keeping(robot: Robot, scenario: Scenario, q0: np.ndarray) -> Controller:
     return StationKeeping(robot, station_target(scenario, q0), PoseLoop(scenario.control.pose),
                           build_dynamic(scenario), build_allocator(scenario, robot), q0[7:],
-                          reuse_tol=scenario.control.reuse_tol_rad)
+                          reuse_tol=scenario.control.reuse_tol_rad, hydro=scenario.hydrodynamics)
 
 
 register_control_mode("none", lambda robot, scenario, q0: OpenLoopThrust(

@@ -2,7 +2,10 @@
 
 :func:`run` ticks ``controller(q, zeta, t, dt)`` every ``control_dt`` and advances the
 :class:`~usm_qp.simulation.simulator.Simulator` by that period (several physics steps),
-logging a time series. Joint references are the controller's ``joint_ref``, or its
+logging a time series into arrays allocated once for the whole run; the controller
+reads its (q, zeta) from the log's own rows, where the simulator writes the state after
+each step (:meth:`Simulator.observe`, one compiled call that also tells whether it is
+finite). Joint references are the controller's ``joint_ref``, or its
 ``joint_rate`` (qdot_r) integrated tick by tick and clipped to the joint limits. A
 non-finite state or a MuJoCo bad-acceleration warning stops the run with
 :class:`DivergenceError`, which says when and why. Scheduled thruster faults
@@ -26,6 +29,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from operator import itemgetter
 
 import mujoco
 import numpy as np
@@ -33,11 +37,12 @@ import numpy as np
 from usm_qp.control.allocation import SATURATION_TOL
 from usm_qp.control.controllers import TIMING_PARTS, ControlOutput
 from usm_qp.errors import DivergenceError, SimulationError
-from usm_qp.jit import compile_notice
+from usm_qp.jit import compile_notice, frozen_heap
 from usm_qp.simulation.faults import FaultSchedule, ThrusterFault
 from usm_qp.simulation.simulator import Simulator
 
 STOPPED_BY_CONTROLLER = "controller"  # RunLog.stopped_by when the controller was done
+_timing_parts = itemgetter(*TIMING_PARTS)  # ControlOutput.timing as a TIMING_PARTS row
 
 
 @dataclass(frozen=True)
@@ -119,12 +124,49 @@ def tick_callbacks(on_tick: OnTick | Sequence[OnTick], what: str = "run") -> tup
     return tuple(callbacks)
 
 
-def _record(log: dict, k: int, q, zeta, out: ControlOutput, sim: Simulator) -> None:
-    """Row k of the per-tick series: the state the tick started from and its commands."""
-    log["q"][k], log["zeta"][k] = q, zeta
-    log["V_r"][k], log["tau_c"][k] = out.V_r, out.tau_c
-    log["thrust_cmd"][k], log["thrust"][k] = out.thrust, sim.thrust
-    log["timing"][k] = [out.timing[p] for p in TIMING_PARTS]
+class _Series:
+    """The run's per-tick arrays, preallocated for ``n`` ticks and filled row by row.
+
+    ``q`` and ``zeta`` have one row more: the simulator writes the state after tick k
+    straight into row k + 1 (:meth:`Simulator.observe`), which is the state the next tick
+    starts from and the one it logs; the controller gets those rows themselves.
+    """
+
+    def __init__(self, sim: Simulator, n: int):
+        m, nq, nv = sim.n_thrusters, sim.robot.nq, sim.robot.nv
+        self.q, self.zeta = np.full((n + 1, nq), np.nan), np.full((n + 1, nv), np.nan)
+        self.V_r, self.tau_c = np.full((n, 6), np.nan), np.full((n, 6), np.nan)
+        self.thrust_cmd, self.thrust = np.full((n, m), np.nan), np.full((n, m), np.nan)
+        self.timing = np.full((n, len(TIMING_PARTS)), np.nan)
+        self.t, self.wrench_error = np.zeros(n), np.full(n, np.nan)
+        self.saturated, self.allocated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        self.contacts = np.zeros(n, dtype=int)
+
+    def record(self, k: int, t: float, out: ControlOutput, sim: Simulator) -> None:
+        """Row k: the tick's time and commands, and the simulator's thrust and contacts at
+        its end (q and zeta are in their rows already)."""
+        self.t[k] = t
+        self.V_r[k], self.tau_c[k] = out.V_r, out.tau_c
+        self.thrust_cmd[k], self.thrust[k] = out.thrust, sim.thrust
+        self.timing[k] = _timing_parts(out.timing)
+        self.contacts[k] = sim.data.ncon
+        alloc = out.allocation
+        if alloc is not None:
+            self.wrench_error[k], self.saturated[k], self.allocated[k] = (
+                alloc.error, alloc.saturated, True)
+
+    def log(self, n: int, sim: Simulator, **fields) -> RunLog:
+        """The first ``n`` rows as a RunLog; a tick without allocation is saturated when a
+        thrust sits at its limit (within SATURATION_TOL), all such ticks at once."""
+        lower, upper = sim.thrust_lower + SATURATION_TOL, sim.thrust_upper - SATURATION_TOL
+        own = ~self.allocated[:n]
+        thrust = self.thrust[:n][own]
+        self.saturated[:n][own] = ((thrust <= lower) | (thrust >= upper)).any(axis=1)
+        series = {k: getattr(self, k)[:n] for k in (
+            "t", "q", "zeta", "V_r", "tau_c", "thrust_cmd", "thrust", "wrench_error",
+            "saturated", "timing", "contacts")}
+        return RunLog(**series, thrust_lower=sim.thrust_lower.copy(),
+                      thrust_upper=sim.thrust_upper.copy(), **fields)
 
 
 def _finish(callbacks: tuple[OnTick, ...]) -> None:
@@ -148,17 +190,14 @@ def _warm_up(sim: Simulator, controller, control_dt: float) -> None:
             warm_up(q, zeta, sim.time, control_dt)
 
 
-def _diverged(sim: Simulator) -> str | None:
-    warnings = sim.data.warning
-    if warnings[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+def _why_diverged(sim: Simulator) -> str:
+    """What made the state bad (after a tick whose state is not finite or whose step
+    MuJoCo flagged)."""
+    if sim.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
         return "MuJoCo reported a non-finite or huge acceleration (mjWARN_BADQACC) and reset"
-    if math.isfinite(sim.data.qpos.sum() + sim.data.qvel.sum()):
-        return None  # finite sums: every entry is finite (the cheap test of every tick)
     if not np.isfinite(sim.data.qpos).all():
         return "the configuration qpos became NaN/inf"
-    if not np.isfinite(sim.data.qvel).all():
-        return "the velocity qvel became NaN/inf"
-    return None
+    return "the velocity qvel became NaN/inf"
 
 
 def _check_command(out, t: float) -> None:
@@ -168,12 +207,13 @@ def _check_command(out, t: float) -> None:
                               f"non-finite thrust (tau_c = {out.tau_c})")
 
 
-def _allocation_row(sim: Simulator, alloc) -> tuple[float, bool]:
-    """The tick's wrench error (NaN without allocation) and whether a thruster saturated."""
-    if alloc is not None:
-        return alloc.error, alloc.saturated
-    return np.nan, bool(((sim.thrust <= sim.thrust_lower + SATURATION_TOL)
-                         | (sim.thrust >= sim.thrust_upper - SATURATION_TOL)).any())
+def _joint_reference(out: ControlOutput, joint_ref: np.ndarray, dt: float, lower, upper):
+    """The servo references for the tick: the controller's ``joint_ref``, or its
+    ``joint_rate`` integrated over ``dt`` and kept within the joint limits, else held."""
+    if out.joint_rate is not None:
+        ref = joint_ref + out.joint_rate * dt
+        return np.minimum(np.maximum(ref, lower, out=ref), upper, out=ref)
+    return joint_ref if out.joint_ref is None else out.joint_ref
 
 
 def _notify(callbacks: tuple[OnTick, ...], tick: Tick) -> tuple[str | None, float]:
@@ -202,47 +242,48 @@ def run(sim: Simulator, controller, duration: float, control_dt: float,
     if n < 1:
         raise SimulationError(f"run: duration {duration:g} s is less than one control period "
                               f"({control_dt:g} s): there is no tick to run")
-    m, nq, nv = sim.n_thrusters, sim.robot.nq, sim.robot.nv
-    log = {k: np.full((n, w), np.nan) for k, w in (("q", nq), ("zeta", nv), ("V_r", 6),
-                                                   ("tau_c", 6), ("thrust_cmd", m),
-                                                   ("thrust", m), ("timing", 4))}
-    t_log, err, sat, contacts = (np.zeros(n), np.full(n, np.nan), np.zeros(n, dtype=bool),
-                                 np.zeros(n, dtype=int))
+    series = _Series(sim, n)
+    _warm_up(sim, controller, control_dt)
+    with frozen_heap():  # the compiler's leftovers out of the collector's sight
+        start = time.perf_counter()
+        ticks, stopped_by, callback_s = _ticks(sim, controller, control_dt, schedule,
+                                               callbacks, series)
+        wall = time.perf_counter() - start - callback_s
+    _finish(callbacks)
+    return series.log(ticks, sim, wall_s=wall, stopped_by=stopped_by, callback_s=callback_s)
+
+
+def _ticks(sim: Simulator, controller, control_dt: float, schedule: FaultSchedule,
+           callbacks: tuple[OnTick, ...], series: _Series) -> tuple[int, str | None, float]:
+    """The timed loop of :func:`run` (thesis fig. 3.1): each tick, the controller on the
+    logged state, one :meth:`Simulator.step`, the new state read into the next row (a
+    DivergenceError when it is not finite or MuJoCo flagged the step), the row recorded
+    and the callbacks told. Returns (ticks run, what stopped the run or None, seconds
+    spent in callbacks)."""
+    n, dt = len(series.t), control_dt
     lower, upper = sim.robot.joint_lower, sim.robot.joint_upper
     joint_ref, stopped_by, callback_s = sim.q[7:], None, 0.0
-    _warm_up(sim, controller, control_dt)
-    start = time.perf_counter()
+    bad_acceleration = sim.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # a live view
+    observe, record, rows_q, rows_zeta = sim.observe, series.record, series.q, series.zeta
+    if not observe(rows_q[0], rows_zeta[0]):
+        raise DivergenceError(f"run: the initial state is not finite: {_why_diverged(sim)}")
     for k in range(n):
-        q, zeta = sim.state()
         t = sim.time
         if schedule.pending:
             schedule.apply_due(sim, controller, t)
-        out = controller(q, zeta, t, control_dt)
+        out = controller(rows_q[k], rows_zeta[k], t, dt)
         _check_command(out, t)
-        if out.joint_rate is not None:  # integrated references, kept within the limits
-            joint_ref = np.clip(joint_ref + out.joint_rate * control_dt, lower, upper)
-        elif out.joint_ref is not None:
-            joint_ref = out.joint_ref
-        sim.step(control_dt, out.thrust, joint_ref)
-        why = _diverged(sim)
-        if why is not None:
-            raise DivergenceError(f"diverged at t = {sim.time:.3f} s (tick {k} of {n}): {why}")
-        t_log[k] = t
-        contacts[k] = sim.data.ncon
-        _record(log, k, q, zeta, out, sim)
-        err[k], sat[k] = _allocation_row(sim, out.allocation)
+        joint_ref = _joint_reference(out, joint_ref, dt, lower, upper)
+        sim.step(dt, out.thrust, joint_ref)
+        if not observe(rows_q[k + 1], rows_zeta[k + 1]) or bad_acceleration.number > 0:
+            raise DivergenceError(f"diverged at t = {sim.time:.3f} s (tick {k} of {n}): "
+                                  f"{_why_diverged(sim)}")
+        record(k, t, out, sim)
         if callbacks:  # watchers (viewer, video, progress): timed apart from the loop
             stopped_by, spent = _notify(callbacks, Tick(k, sim.time, sim, out, controller))
             callback_s += spent
         if stopped_by is None and getattr(controller, "done", False):  # goal or path end
             stopped_by = STOPPED_BY_CONTROLLER
         if stopped_by is not None:
-            n = k + 1
-            break
-    wall = time.perf_counter() - start - callback_s
-    _finish(callbacks)
-    log = {key: value[:n] for key, value in log.items()}
-    return RunLog(t=t_log[:n], wrench_error=err[:n], saturated=sat[:n], contacts=contacts[:n],
-                  wall_s=wall, thrust_lower=sim.thrust_lower.copy(),
-                  thrust_upper=sim.thrust_upper.copy(), stopped_by=stopped_by,
-                  callback_s=callback_s, **log)
+            return k + 1, stopped_by, callback_s
+    return n, None, callback_s

@@ -30,13 +30,21 @@ that the simulator's effective inertia equals Pinocchio's CRBA plus that added m
 
 from __future__ import annotations
 
+import functools
 import warnings
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
-from usm_qp.checks import as_choice, as_float, as_int
+from usm_qp.checks import (
+    as_choice,
+    as_float,
+    as_int,
+    as_matrix,
+    as_nonnegative_vector,
+    as_vector,
+)
 from usm_qp.control.added_mass import added_mass_table
 from usm_qp.errors import ModelError, SimulationError
 from usm_qp.kinematics import Robot
@@ -48,6 +56,13 @@ from usm_qp.kinematics.mujoco_convert import (
     zeta_from_qvel,
 )
 from usm_qp.simulation.hydrodynamics import HydroModel, HydroParams, cross, hydro_step
+from usm_qp.simulation.kernels import (
+    hydro_step_reference,
+    observe_state,
+    observe_state_reference,
+    step_inputs,
+    step_inputs_reference,
+)
 from usm_qp.simulation.scene_model import simulation_model
 
 Current = Callable[[float], np.ndarray]  # water velocity [m/s], world frame, at time t [s]
@@ -55,16 +70,37 @@ KERNELS = ("compiled", "numpy")  # how the hydrodynamic wrenches are computed
 
 
 def constant_current(velocity=(0.0, 0.0, 0.0)) -> Current:
-    """A uniform, steady current."""
-    v = np.asarray(velocity, dtype=float)
+    """A uniform, steady current: ``velocity`` [m/s] (3 numbers, world frame)."""
+    v = as_vector(velocity, "constant_current: velocity [m/s]", 3, error=SimulationError)
     return lambda t: v
 
 
 def table_current(times, velocities) -> Current:
-    """A uniform current interpolated linearly in time from a table (held at the ends)."""
-    times = np.asarray(times, dtype=float)
-    velocities = np.asarray(velocities, dtype=float).reshape(len(times), 3)
+    """A uniform current interpolated linearly in time from a table (held at the ends).
+
+    ``times`` [s] (>= 0, in any order: the rows are taken in time order; a time given
+    twice is a step), ``velocities`` [m/s] one row of 3 per time (world frame).
+    """
+    times = as_nonnegative_vector(times, "table_current: times [s]", broadcast=False,
+                                  error=SimulationError)
+    velocities = as_matrix(velocities, "table_current: velocities [m/s]", (None, 3),
+                           error=SimulationError)
+    if not len(times) or len(velocities) != len(times):
+        raise SimulationError(f"table_current: velocities [m/s] must have one row per entry "
+                              f"of times [s] (at least one), got {len(velocities)} rows for "
+                              f"{len(times)} times")
+    order = np.argsort(times, kind="stable")
+    times, velocities = times[order], velocities[order]
     return lambda t: np.array([np.interp(t, times, velocities[:, k]) for k in range(3)])
+
+
+def _index(ids) -> slice | np.ndarray:
+    """MjData indices as a slice when they are consecutive and ascending (a view, cheaper to
+    write through), else as an index array."""
+    ids = np.asarray(ids, dtype=int)
+    if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
+        return slice(int(ids[0]), int(ids[0]) + len(ids))
+    return ids
 
 
 class BuoyancyWarning(UserWarning):
@@ -106,9 +142,10 @@ class Simulator:
     first-order lag of the thrusters (0: none). Thrust commands are clipped to each
     thruster's limits (``thrust_lower``, ``thrust_upper`` [N]). :meth:`fail_thruster`
     breaks a thruster (no force, or stuck at its present thrust) until the next
-    :meth:`reset`. ``kernel`` "compiled" computes the hydrodynamic wrenches with
-    :func:`~usm_qp.simulation.hydrodynamics.hydro_step`, "numpy" with
-    :meth:`HydroModel.wrench` (the reference; the same forces to round-off).
+    :meth:`reset`. ``kernel`` "compiled" runs a step's thrust lag and hydrodynamic
+    wrenches as one compiled call and reads the state back with another
+    (:mod:`usm_qp.simulation.kernels`), "numpy" runs their numpy references
+    (:meth:`HydroModel.wrench`; the same physics to round-off).
     """
 
     def __init__(self, robot: Robot, hydro: HydroParams | None = None, physics_dt: float = 0.002,
@@ -123,6 +160,12 @@ class Simulator:
         if hydro is not None and not isinstance(hydro, HydroParams):
             raise SimulationError(f"Simulator: hydro must be HydroParams, got {hydro!r}")
         self.kernel = as_choice(kernel, "Simulator: kernel", KERNELS, error=SimulationError)
+        if not isinstance(robot, Robot):
+            raise SimulationError(f"Simulator: robot must be a usm_qp.Robot, got "
+                                  f"{type(robot).__name__}")
+        if current is not None and not callable(current):
+            raise SimulationError(f"Simulator: current must be a function of time t [s] "
+                                  f"(constant_current, table_current), got {current!r}")
         self.robot = robot
         self.hydro_params = hydro or HydroParams()
         self.model_path = robot.path if model_path is None else model_path
@@ -141,13 +184,14 @@ class Simulator:
         self._dt = physics_dt
         chunk = hydro_substeps * physics_dt
         self._alpha = 1.0 if thruster_tau == 0.0 else 1.0 - np.exp(-chunk / thruster_tau)
-        ids = robot.layout.thrusters.actuator_ids
-        contiguous = np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids)))
-        self._thrust_ctrl = slice(ids[0], ids[0] + len(ids)) if contiguous else ids
+        self._thrust_ids = np.array(robot.layout.thrusters.actuator_ids, dtype=np.int64)
         # the servo of the joint at q[7 + i], in robot.joint_names (tree) order
-        self._servo_ctrl = np.array([robot.layout.servo_ids[j] for j in robot.joint_names],
-                                    dtype=int)
+        self._servo_ctrl = _index([robot.layout.servo_ids[j] for j in robot.joint_names])
+        self._cmd = np.zeros(self.n_thrusters)  # the step's clipped thrust command [N]
+        self._plans: dict[float, tuple[int, ...]] = {}  # step duration -> its chunks
+        self._observe = observe_state if self.kernel == "compiled" else observe_state_reference
         self._setup_bodies()
+        self._step_inputs = self._bind_step_inputs()
 
     def _setup_bodies(self) -> None:
         """Put the added mass into the MuJoCo bodies and build the hydrodynamic model."""
@@ -176,8 +220,9 @@ class Simulator:
         # views into MjData (its buffers never move), read after mj_step1
         self._views = (d.cvel[sl], d.xipos[sl], d.xmat[sl], d.subtree_com[root])
         self._xfrc = d.xfrc_applied[sl]
-        self._v_prev = np.zeros((len(modules), 3))
-        self._acc = np.zeros((len(modules), 3))
+        self._v_prev = np.zeros((len(modules), 3))  # CM velocities at the last step [m/s]
+        self._acc = np.zeros((len(modules), 3))  # and their accelerations [m/s^2]
+        self._elapsed = 0.0  # [s] since the last hydrodynamic step
 
     def _check_buoyancy(self, volumes: np.ndarray) -> None:
         p = self.hydro_params
@@ -196,8 +241,9 @@ class Simulator:
 
     def reset(self, q: np.ndarray, zeta: np.ndarray | None = None) -> None:
         """Place the robot at Pinocchio configuration q with system velocity zeta."""
-        mujoco.mj_resetData(self.model, self.data)
         q = self.robot.check_configuration(q)
+        zeta = None if zeta is None else self.robot.check_velocity(zeta)
+        mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = qpos_from_q(q)
         if zeta is not None:
             self.data.qvel[:] = qvel_from_zeta(q, zeta)
@@ -206,7 +252,7 @@ class Simulator:
         self.failed.clear()
         self._failed_idx, self._failed_val = np.zeros(0, dtype=int), np.zeros(0)
         mujoco.mj_forward(self.model, self.data)
-        self._v_prev = self._cm_velocity()[0]
+        self._v_prev[:] = self._cm_velocity()[0]
         self._acc[:] = 0.0
         self._elapsed = 0.0
 
@@ -221,9 +267,15 @@ class Simulator:
         return zeta_from_qvel(self.q, self.data.qvel)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q, zeta) of the present state, converted once."""
-        q = self.q
-        return q, zeta_from_qvel(q, self.data.qvel)
+        """(q, zeta) of the present state, converted once (new arrays)."""
+        q, zeta = np.empty(self.robot.nq), np.empty(self.robot.nv)
+        self.observe(q, zeta)
+        return q, zeta
+
+    def observe(self, q: np.ndarray, zeta: np.ndarray) -> bool:
+        """The present state written into ``q`` (nq,) and ``zeta`` (nv,) (float arrays, e.g.
+        rows of a run's log), in one call; returns whether it is finite (no NaN/inf)."""
+        return self._observe(self.data.qpos, self.data.qvel, q, zeta)
 
     def finite(self) -> bool:
         """Whether the MuJoCo state is free of NaN/inf."""
@@ -242,8 +294,8 @@ class Simulator:
         ``mode`` "zero": its actuator gives no force from now on; "stuck": its actuator
         ctrl stays at the present (lagged) thrust, whatever is commanded.
         """
-        if mode not in ("zero", "stuck"):
-            raise SimulationError(f"thruster failure mode must be zero or stuck, not {mode!r}")
+        if not isinstance(mode, str) or mode not in ("zero", "stuck"):
+            raise SimulationError(f"fail_thruster: mode must be zero or stuck, not {mode!r}")
         index = as_int(index, "fail_thruster: index (0-based)", ge=0, lt=self.n_thrusters,
                        error=SimulationError)
         value = float(self.thrust[index]) if mode == "stuck" else 0.0
@@ -255,13 +307,15 @@ class Simulator:
         return value
 
     def warm_up(self) -> None:
-        """Compile (or load from the cache) the hydrodynamics kernel before a run, on
-        scratch copies of this simulator's arrays (its state is untouched)."""
+        """Compile (or load from the cache) the step's kernels before a run, on scratch
+        copies of this simulator's arrays (its state is untouched)."""
         if self.kernel == "compiled":
-            cvel, xipos, xmat, com = (np.array(a) for a in self._views)
-            hydro_step(cvel, xipos, xmat, com, np.zeros(3), 0.0, self.hydro.coefficients,
-                       self.hydro.front, self.hydro.tail, self._v_prev.copy(),
-                       self._acc.copy(), np.array(self._xfrc))
+            d, h = self.data, self.hydro
+            views = [np.array(a) for a in (*self._views, self._v_prev, self._acc, self._xfrc)]
+            step_inputs(self._cmd.copy(), self._alpha, self.thrust.copy(), np.array(d.ctrl),
+                        self._thrust_ids, *views[:4], h.coefficients, h.front, h.tail,
+                        *views[4:], np.zeros(3), 0.0)
+            self.state()
 
     # -- stepping ------------------------------------------------------------------------
     def apply_hydrodynamics(self, elapsed: float) -> None:
@@ -270,44 +324,58 @@ class Simulator:
         ``elapsed`` [s] is the time since the last call (for the CM acceleration).
         """
         current = np.asarray(self.current(self.data.time), dtype=np.float64)
+        h, motion = self.hydro, (self._v_prev, self._acc, self._xfrc)
         if self.kernel == "compiled":
-            cvel, xipos, xmat, com = self._views
-            hydro_step(cvel, xipos, xmat, com, current, elapsed, self.hydro.coefficients,
-                       self.hydro.front, self.hydro.tail, self._v_prev, self._acc, self._xfrc)
-            return
-        v, w = self._cm_velocity()
-        if elapsed > 0.0:
-            self._acc = (v - self._v_prev) / elapsed
-        self._v_prev = v
-        ximat = self._views[2]
-        force, torque = self.hydro.wrench(ximat, v, w, current, self._acc)
-        self._xfrc[:, :3] = force
-        self._xfrc[:, 3:] = torque
+            hydro_step(*self._views, current, elapsed, h.coefficients, h.front, h.tail,
+                       *motion)
+        else:
+            hydro_step_reference(*self._views, current, elapsed, h, *motion)
+
+    def _bind_step_inputs(self) -> Callable[[np.ndarray, float], None]:
+        """A physics step's inputs (thrust lag, hydrodynamics) as one call
+        ``inputs(current, elapsed)`` with this simulator's arrays bound (MjData's buffers
+        never move): :func:`step_inputs` compiled, or its numpy reference."""
+        h = self.hydro
+        drive = (self._cmd, self._alpha, self.thrust, self.data.ctrl, self._thrust_ids,
+                 *self._views)
+        motion = (self._v_prev, self._acc, self._xfrc)
+        if self.kernel == "numpy":
+            return functools.partial(step_inputs_reference, *drive, h, *motion)
+        return functools.partial(step_inputs, *drive, h.coefficients, h.front, h.tail, *motion)
+
+    def _plan(self, duration: float) -> tuple[int, ...]:
+        """The physics steps of one call of :meth:`step`, in chunks of ``hydro_substeps``
+        (the last one shorter when they do not divide), memoised per duration."""
+        plan = self._plans.get(duration)
+        if plan is None:
+            k = self.hydro_substeps
+            whole, rest = divmod(max(1, round(duration / self._dt)), k)
+            plan = self._plans[duration] = (k,) * whole + ((rest,) if rest else ())
+        return plan
 
     def step(self, duration: float, thrust_cmd: np.ndarray, joint_ref: np.ndarray | None = None):
         """Advance by ``duration`` [s] holding a thrust command [N] and joint references [rad].
 
-        Every ``hydro_substeps`` physics steps: the thrust moves towards the command
-        (clipped to each thruster's limits) by the exact first-order-lag factor, mj_step1
-        computes the present kinematics, the hydrodynamic wrenches are applied, and
-        mj_step2 integrates.
+        Every ``hydro_substeps`` physics steps: mj_step1 computes the present kinematics
+        and velocities; the thrust moves towards the command (clipped to each thruster's
+        limits) by the exact first-order-lag factor and the hydrodynamic wrenches are
+        applied (one call, :meth:`_bind_step_inputs`); mj_step2 integrates (mj_step1 reads
+        no actuator input, so the thrust may be set after it).
         """
-        m, d, dt = self.model, self.data, self._dt
-        n_total = max(1, round(duration / dt))
-        cmd = np.clip(thrust_cmd, self.thrust_lower, self.thrust_upper)
+        m, d = self.model, self.data
+        cmd = np.minimum(np.maximum(thrust_cmd, self.thrust_lower, out=self._cmd),
+                         self.thrust_upper, out=self._cmd)
         if self.failed:  # broken actuators: held at 0 or at their stuck thrust
             cmd[self._failed_idx] = self._failed_val
         if joint_ref is not None:
             d.ctrl[self._servo_ctrl] = joint_ref
-        done = 0
-        while done < n_total:
-            n = min(self.hydro_substeps, n_total - done)
-            self.thrust += self._alpha * (cmd - self.thrust)
-            d.ctrl[self._thrust_ctrl] = self.thrust
-            mujoco.mj_step1(m, d)  # kinematics and velocities of the present state
-            self.apply_hydrodynamics(self._elapsed)
-            mujoco.mj_step2(m, d)
+        inputs, current, elapsed = self._step_inputs, self.current, self._elapsed
+        step1, step2, mj_step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
+        for n in self._plan(duration):
+            step1(m, d)
+            inputs(np.asarray(current(d.time), dtype=np.float64), elapsed)
+            step2(m, d)
             if n > 1:
-                mujoco.mj_step(m, d, nstep=n - 1)
-            self._elapsed = n * dt
-            done += n
+                mj_step(m, d, n - 1)
+            elapsed = n * self._dt
+        self._elapsed = elapsed

@@ -99,7 +99,8 @@ class TaskRows:
     @classmethod
     def empty(cls, name: str, nv: int, kind: TaskKind, info: dict | None = None) -> TaskRows:
         """Zero rows (``J`` of shape ``(0, nv)``): an inactive task this tick."""
-        nv = as_int(nv, f"task {name!r}: nv", ge=1, error=TaskError)
+        if type(nv) is not int or nv < 1:  # the common case (robot.nv) without as_int
+            nv = as_int(nv, f"task {name!r}: nv", ge=1, error=TaskError)
         return cls(name, np.zeros((0, nv)), np.zeros(0), np.zeros(0), kind, dict(info or {}))
 
     @property

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from usm_qp.collision import kernels
+from usm_qp.collision import World, kernels
 from usm_qp.errors import ModelError, TaskError
 from usm_qp.tasks.base import Task, TaskKind, TaskRows, check_gain, check_vector
 from usm_qp.tasks.position_norm import PositionNorm
@@ -43,6 +43,32 @@ def _positive(name: str, what: str, value, allow_zero: bool = False) -> float:
         raise TaskError(f"task {name!r}: {what} must be {'>= 0' if allow_zero else '> 0'}, "
                         f"got {v}")
     return v
+
+
+def check_world(world, what: str) -> World:
+    """``world`` if it is a :class:`~usm_qp.collision.World`, else a TaskError."""
+    if not isinstance(world, World):
+        raise TaskError(f"{what}: world must be a usm_qp.collision.World (World.from_mjcf), "
+                        f"got {type(world).__name__}")
+    return world
+
+
+def check_geometries(world: World, geometries, what: str) -> tuple[str, ...]:
+    """``geometries`` (a list or tuple of robot geometry names) as a tuple; each checked
+    now against the robot the world already knows (:attr:`World.robot_colliders`: a
+    ModelError listing the valid names), else at the first query."""
+    if isinstance(geometries, str) or not isinstance(geometries, list | tuple):
+        raise TaskError(f"{what}: geometries must be a list of robot geometry names (CAPs "
+                        f"such as 'cap_e', modules), got {geometries!r}")
+    for g in geometries:
+        if not isinstance(g, str) or not g:
+            raise TaskError(f"{what}: each robot geometry must be a name, got {g!r} in "
+                            f"geometries")
+    colliders = world.robot_colliders
+    if colliders is not None:
+        for g in geometries:
+            colliders.collider_index(g)
+    return tuple(geometries)
 
 
 class WorldQuery:
@@ -110,8 +136,11 @@ class CollisionAvoidance(Task):
                  goal=None, name: str | None = None, query: WorldQuery | None = None):
         super().__init__(f"collision_avoidance[{geometry}]" if name is None else name,
                          TaskKind.EQUALITY)
-        self.world = world
-        self.geometry = geometry
+        self.world = check_world(world, f"task {self.name!r}")
+        if not isinstance(geometry, str):
+            raise TaskError(f"task {self.name!r}: geometry must be a robot geometry name "
+                            f"(a CAP such as 'cap_e', or a module), got {geometry!r}")
+        self.geometry = check_geometries(world, [geometry], f"task {self.name!r}")[0]
         self.radius = _positive(self.name, "radius R_o", radius)
         self.gain = check_gain(self.name, gain, 1)
         self.goal = None if goal is None else check_vector(self.name, "goal", goal, 3)
@@ -173,8 +202,9 @@ class VelocityDamper(Task):
     def __init__(self, world, geometries: Sequence[str] | None = None, influence: float = 1.0,
                  safety: float = 0.1, gain: float = 0.5, name: str = "velocity_damper"):
         super().__init__(name, TaskKind.INEQUALITY)
-        self.world = world
-        self.geometries = None if geometries is None else tuple(geometries)
+        self.world = check_world(world, f"task {name!r}")
+        self.geometries = (None if geometries is None else
+                           check_geometries(world, geometries, f"task {name!r}"))
         self.influence = _positive(name, "influence distance d_i", influence)
         self.safety = _positive(name, "safety distance d_s", safety, allow_zero=True)
         if self.safety >= self.influence:
@@ -204,6 +234,8 @@ def collision_avoidance_tasks(world, geometries: Sequence[str] = ("cap_e", "cap_
                               radius: float = 1.0, gain: float = 1.0,
                               goal=None) -> list[CollisionAvoidance]:
     """One thesis CA task per geometry (thesis T = {tau_CA,e, tau_CA,b, tau_CA,r})."""
+    check_world(world, "collision_avoidance_tasks")
+    geometries = check_geometries(world, geometries, "collision_avoidance_tasks")
     return [CollisionAvoidance(world, g, radius, gain, goal) for g in geometries]
 
 
@@ -211,4 +243,4 @@ def directional_task(robot, frame: str, goal, gain: float = 1.0,
                      name: str | None = None) -> PositionNorm:
     """The thesis' directional task tau_D: position norm to the goal, desired 0 (4.2.1)."""
     return PositionNorm(robot, frame, goal, desired=0.0, gain=gain,
-                        name=name or f"directional[{frame}]")
+                        name=f"directional[{frame}]" if name is None else name)

@@ -116,6 +116,14 @@ class FrameOrientation(_FrameTask):
         J_local = state.frame_jacobian(self.frame_index, "local")
         return pin.Jlog3(self._relative(state)) @ J_local[3:]
 
+    def rows(self, state) -> TaskRows:
+        """``J zeta = sigma_dot_d - K log3(R_d^T R)`` (eq. 3.4) in one step: R_d^T R is
+        formed once for :meth:`value` and :meth:`jacobian` (a tick's hot path)."""
+        R_rel = self._relative(state)
+        J = pin.Jlog3(R_rel) @ state.frame_jacobian(self.frame_index, "local")[3:]
+        v = self.rate - self.gain * pin.log3(R_rel)
+        return TaskRows(self.name, J, v, v, self.kind)
+
 
 class FramePose(_FrameTask):
     """Pose of a frame relative to a target placement T_d (thesis eq. 2.6, 2.20, 3.4).

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from usm_qp.errors import TaskError
-from usm_qp.tasks.base import FeedbackTask, check_robot, check_vector
+from usm_qp.tasks.base import FeedbackTask, TaskRows, check_robot, check_vector
 
 _MIN_NORM = 1e-9  # [m] below this the direction (and so J_n) is undefined
 
@@ -55,3 +57,17 @@ class PositionNorm(FeedbackTask):
             return np.zeros((1, self.robot.nv))
         J_pos = state.frame_jacobian(self.frame_index, "world")[:3]
         return (offset / norm)[None, :] @ J_pos
+
+    def rows(self, state) -> TaskRows:
+        """``J_n zeta = sigma_dot_d + K (sigma_d - sigma_n)`` (eq. 3.4, 4.16-4.18) in one
+        step: :meth:`value`, :meth:`jacobian` and :meth:`FeedbackTask.rows` with the
+        offset and its norm computed once (a tick's hot path)."""
+        offset = state.data.oMf[self.frame_index].translation - self.point
+        norm = math.sqrt(offset @ offset)  # np.linalg.norm's sqrt(o . o), less overhead
+        if norm < _MIN_NORM:
+            J = np.zeros((1, self.robot.nv))
+        else:
+            J = (offset / norm) @ state.frame_jacobian(self.frame_index, "world")[:3]
+            J = J.reshape(1, -1)
+        v = self.rate + self.gain * (self.desired - norm)
+        return TaskRows(self.name, J, v, v, self.kind)

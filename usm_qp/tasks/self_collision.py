@@ -63,8 +63,10 @@ class SelfCollision(Task):
         super().__init__(name, TaskKind.INEQUALITY if self.form == "damper"
                          else TaskKind.EQUALITY)
         self.safety = as_float(safety, f"{what} safety", ge=0.0, error=TaskError)
-        self.influence = as_float(influence, f"{what} influence", gt=self.safety,
-                                  error=TaskError)
+        self.influence = as_float(influence, f"{what} influence", gt=0.0, error=TaskError)
+        if self.safety >= self.influence:  # either may be the one to change
+            raise TaskError(f"{what} influence must be > {self.safety:g} (the safety "
+                            f"distance d_s [m]), got {self.influence:g}")
         self.gain = as_float(gain, f"{what} gain", gt=0.0, error=TaskError)
         self.pairs = ModulePairs(robot, pairs, safety=self.safety, error=TaskError, what=what)
         self.robot = robot
