@@ -3,10 +3,13 @@ the second robot (usm7, asymmetric per-thruster limits)."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from usm_qp import Robot, SolverNotFound
+from usm_qp.cli import main
 from usm_qp.control.allocation import AllocationParams, ThrustAllocator
 from usm_qp.errors import AllocationError, StateError
 from usm_qp.paths import ROBOTS_DIR
@@ -234,3 +237,19 @@ def test_diagnostics_count_what_happened(robot, rng):
     import json
 
     json.dumps(d)  # JSON-ready
+
+
+def test_a_run_with_undamped_pinv_is_the_moore_penrose_allocation(tmp_path):
+    """``usm-qp run station_keeping`` with pinv at damping 0 starts straight (T of rank 5,
+    T T^T singular) and runs to its end; no thrust saturates, so the Moore-Penrose answer
+    meets every demand (they have no roll) to round-off on every tick."""
+    out = tmp_path / "run"
+    assert main(["run", "station_keeping", "--set", "allocation.method=pinv", "--set",
+                 "allocation.damping=0", "--set", "duration_s=1", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    series = np.load(out / "timeseries.npz")
+    assert metrics["stopped_by"] == "duration" and metrics["saturation_fraction"] == 0.0
+    assert np.isfinite(series["thrust_cmd"]).all()
+    tau = np.linalg.norm(series["tau_c"], axis=1)
+    assert (tau > 0.1).sum() > 50  # real demands, not idle ticks
+    assert np.all(series["wrench_error"] <= 1e-9 * (1.0 + tau))

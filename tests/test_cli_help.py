@@ -54,3 +54,17 @@ def test_version_is_the_package_version():
     done = subprocess.run([sys.executable, "-m", "usm_qp.cli", "--version"],
                           capture_output=True, text=True, timeout=120)
     assert done.stdout.strip() == f"usm-qp {usm_qp.__version__}"
+
+
+def test_readme_layout_names_every_shipped_robot():
+    """The README's ``robots/`` row names each robot file the package ships (and no
+    other), read from the data folder itself."""
+    from pathlib import Path
+
+    from usm_qp.paths import ROBOTS_DIR
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    row = next(line for line in readme.splitlines() if line.startswith("| `robots/` |"))
+    shipped = {p.stem for p in ROBOTS_DIR.glob("*.xml")}
+    named = set(re.findall(r"`(eely|usm\d+)(?:\.xml)?`", row))
+    assert "usm13" in shipped and named == shipped

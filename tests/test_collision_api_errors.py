@@ -139,11 +139,13 @@ COLLISION = [
 
 TASK_NAME = Arg(name(optional=True), TaskError, "name")
 WORLD_ARG = Arg(instance(WORLD, extra_bad=[SCENE, ROBOT]), TaskError, "world")
+TASK_ROBOT = Arg(instance(ROBOT, optional=True, extra_bad=[STATE, DEFAULT_ROBOT]), TaskError,
+                 "robot")  # the names are checked against it (None: at the first rows)
 COLLISION_TASKS = [
     Case("CollisionAvoidance", CollisionAvoidance, {
         "world": WORLD, "geometry": "cap_e", "radius": 1.0, "gain": 1.0, "goal": None,
-        "name": None}, {
-        "world": WORLD_ARG,
+        "name": None, "robot": ROBOT}, {
+        "world": WORLD_ARG, "robot": TASK_ROBOT,
         "geometry": Arg(choice(COLLIDERS), (TaskError, ModelError), "geometry"),
         "radius": Arg(vector(1, gt=0.0, lo=0.1, broadcast=True), TaskError, "radius"),
         "gain": Arg(vector(1, ge=0.0, broadcast=True), TaskError, "gain"),
@@ -152,8 +154,8 @@ COLLISION_TASKS = [
          {"goal": Arg(vector(3, optional=True), TaskError, "goal")}),
     Case("VelocityDamper", VelocityDamper, {
         "world": WORLD, "geometries": None, "influence": 1.0, "safety": 0.1, "gain": 0.5,
-        "name": "damper"}, {
-        "world": WORLD_ARG,
+        "name": "damper", "robot": ROBOT}, {
+        "world": WORLD_ARG, "robot": TASK_ROBOT,
         "geometries": Arg(NAMES.kind, (TaskError, ModelError), ("geometries", "geometry")),
         "influence": Arg(vector(1, gt=0.1, lo=0.2, broadcast=True), TaskError, "influence"),
         "safety": Arg(number(0.0, 0.9, ge=0.0, lt=1.0), TaskError, "safety"),
@@ -181,8 +183,8 @@ COLLISION_TASKS = [
         "gain": Arg(vector(1, ge=0.0, broadcast=True), TaskError, "gain"), "name": TASK_NAME}),
     Case("collision_avoidance_tasks", collision_avoidance_tasks, {
         "world": WORLD, "geometries": ("cap_e", "cap_b"), "radius": 1.0, "gain": 1.0,
-        "goal": None}, {
-        "world": WORLD_ARG,
+        "goal": None, "robot": ROBOT}, {
+        "world": WORLD_ARG, "robot": TASK_ROBOT,
         "geometries": Arg(fixed(["cap_e", ["nope"], [1], 1, None], [(), ["cap_e"], COLLIDERS]),
                           (TaskError, ModelError), ("geometries", "geometry")),
         "radius": Arg(vector(1, gt=0.0, lo=0.1, broadcast=True), TaskError, "radius")}),

@@ -1,5 +1,5 @@
 """What the entry-point checks do besides refusing (tests/test_*api_errors.py refuse): a
-current table in any order, geometry names checked as early as the world allows, and a
+current table in any order, geometry names checked against the task's own robot, and a
 refused reset that leaves the simulator as it was."""
 
 from __future__ import annotations
@@ -28,18 +28,27 @@ def test_a_current_table_in_any_order_is_the_sorted_one(rng):
         np.testing.assert_array_equal(ordered(t), expected)
 
 
-def test_a_geometry_is_checked_at_construction_once_the_world_knows_the_robot(robot):
-    fresh = World.from_mjcf(SCENE)  # knows no robot yet: checked at the first query
-    task = CollisionAvoidance(fresh, "fin")
-    with pytest.raises(ModelError, match="unknown robot geometry 'fin'; valid: cap_e"):
-        task.rows(robot.state(robot.neutral()))
-    known = World.from_mjcf(SCENE)
-    known.colliders(robot)  # what a controller does before building its tasks
-    with pytest.raises(ModelError, match="unknown robot geometry 'fin'"):
-        CollisionAvoidance(known, "fin")
+def test_a_geometry_is_checked_against_the_tasks_own_robot(robot):
+    """A world serves any robot: a name is checked at construction against the robot the
+    task is given, else at the first rows against the state's robot, never against the
+    robot the world happened to be queried with last."""
+    from usm_qp import Robot
+    from usm_qp.paths import ROBOTS_DIR
+
+    usm13 = Robot.from_mjcf(ROBOTS_DIR / "usm13.xml")
+    world = World.from_mjcf(SCENE)
+    world.colliders(robot)  # queried with Eely (modules 0..8) first
+    task = CollisionAvoidance(world, "module_12")  # usm13's last module: accepted
+    assert np.isfinite(task.rows(usm13.state(usm13.neutral())).info["distance"])
+    with pytest.raises(ModelError, match="unknown robot geometry 'module_12'; valid: cap_e"):
+        task.rows(robot.state(robot.neutral()))  # Eely has no module_12: its names listed
+    assert CollisionAvoidance(world, "module_12", robot=usm13).geometry == "module_12"
+    with pytest.raises(ModelError, match="unknown robot geometry 'module_12'.*module_8$"):
+        CollisionAvoidance(world, "module_12", robot=robot)
     with pytest.raises(ModelError, match="unknown robot geometry 'module_99'"):
-        VelocityDamper(known, ["cap_e", "module_99"])
-    assert VelocityDamper(known, ["cap_e", "module_3"]).geometries == ("cap_e", "module_3")
+        VelocityDamper(world, ["cap_e", "module_99"], robot=usm13)
+    assert VelocityDamper(world, ["cap_e", "module_3"], robot=robot).geometries == (
+        "cap_e", "module_3")
 
 
 def test_a_refused_reset_leaves_the_simulator_as_it_was(robot, rng):

@@ -9,10 +9,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from usm_qp.checks import clip_into
 from usm_qp.control.added_mass import BaseInertia
 from usm_qp.control.allocation import ThrustAllocator
 from usm_qp.control.allocation_kernel import damped_allocation, exact_allocation_in_bounds
-from usm_qp.control.controllers import BaseMatrices
+from usm_qp.control.controllers import BaseMatrices, Controller, WarmUpWarning
 from usm_qp.errors import ControlError
 
 U_MAX = 40.0
@@ -50,6 +51,59 @@ def test_damped_allocation_is_eq_3_13_clipped(robot, rng, damping):
             damped_allocation(T, tau, damping, lb, ub, u)
             ref = np.clip(T.T @ np.linalg.solve(T @ T.T + damping**2 * np.eye(6), tau), lb, ub)
             np.testing.assert_allclose(u, ref, rtol=0, atol=1e-10)
+
+
+def _random_ranked_matrices(rng, count: int = 400):
+    """Seeded random T (6 x m, m from 1 to 10) of every rank from 1 to 6: products of
+    6 x r and r x m Gaussian factors (rank r exactly, T T^T singular for r < 6) and
+    full-rank Gaussian T, each scaled by a random factor between 0.01 and 100."""
+    for k in range(count):
+        rank = 1 + k % 6
+        m = int(rng.integers(rank, 11))
+        T = rng.normal(size=(6, rank)) @ rng.normal(size=(rank, m))
+        yield T * 10.0 ** rng.uniform(-2, 2), rank
+
+
+def _damped_by_svd(T, damping):
+    """sum_i s_i / (s_i^2 + damping^2) v_i u_i^T: eq. 3.13 written through numpy's SVD,
+    numpy's Moore-Penrose pinv at damping 0 (independent of T T^T and of its rank)."""
+    if damping == 0.0:
+        return np.linalg.pinv(T, rcond=1e-9)
+    U, s, Vt = np.linalg.svd(T, full_matrices=False)
+    return Vt.T @ np.diag(s / (s**2 + damping**2)) @ U.T
+
+
+@pytest.mark.parametrize("damping", [0.0, 1e-3, 0.05, 1.0])
+def test_pinv_allocation_is_eq_3_13_for_any_rank(robot, rng, damping):
+    """The compiled kernel (where it answers) and ThrustAllocator("pinv") against eq. 3.13
+    by SVD, and at damping 0 against numpy's pinv (the minimum-norm least-squares answer,
+    also np.linalg.lstsq's), on rank-deficient and full-rank T (the straight Eely's T has
+    rank 5), with limits that bind and without; both kernel answers are exercised."""
+    matrices = [(T, None) for T in _thruster_matrices(robot, rng)]
+    seen = {True: 0, False: 0}
+    for T, _ in matrices + list(_random_ranked_matrices(rng)):
+        m = T.shape[1]
+        tau = rng.normal(size=6) * 20
+        unclipped = _damped_by_svd(T, damping) @ tau
+        scale = 1.0 + np.abs(unclipped).max()
+        if damping == 0.0:
+            lstsq = np.linalg.lstsq(T, tau, rcond=1e-9)[0]
+            np.testing.assert_allclose(unclipped, lstsq, rtol=0, atol=1e-9 * scale)
+        for limit in (np.inf, 0.5 * np.abs(unclipped).max() + 1e-3):
+            lb, ub = -np.full(m, limit), np.full(m, limit)
+            reference = np.clip(unclipped, lb, ub)
+            u = np.empty(m)
+            ok = damped_allocation(T, tau, damping, lb, ub, u)
+            seen[ok] += 1
+            if ok:
+                np.testing.assert_allclose(u, reference, rtol=0, atol=1e-8 * scale)
+            alloc = ThrustAllocator("pinv", u_max=1e300 if limit == np.inf else limit,
+                                    damping=damping)
+            np.testing.assert_allclose(alloc.allocate(T, tau).u, reference, rtol=0,
+                                       atol=1e-8 * scale)
+    assert seen[True] > 100
+    if damping == 0.0:
+        assert seen[False] > 100  # singular T T^T: the SVD route answered
 
 
 @pytest.mark.parametrize("min_sv", [0.0, 0.01, 0.3])
@@ -147,3 +201,55 @@ def test_base_matrices_reuse_only_within_the_tolerance(robot, rng):
     assert not loose.fresh(moved)
     with pytest.raises(ControlError, match="reuse_tol"):
         BaseMatrices(robot, reuse_tol=-1.0)
+
+
+def test_clip_into_is_np_clip_in_place_or_into_out(rng):
+    """clip_into against np.clip: per-element and scalar limits, NaN kept, limits that
+    bind on both sides; in place by default, or into ``out`` leaving x as it was."""
+    for _ in range(200):
+        x = rng.normal(size=8) * 3
+        x[rng.integers(8)] = np.nan
+        lower = -rng.uniform(0, 2, 8) if rng.random() < 0.5 else -1.0
+        upper = rng.uniform(0, 2, 8) if rng.random() < 0.5 else 1.5
+        expected = np.clip(x, lower, upper)
+        before = x.copy()
+        out = np.empty(8)
+        assert clip_into(x, lower, upper, out=out) is out
+        np.testing.assert_array_equal(out, expected)
+        np.testing.assert_array_equal(x, before)
+        assert clip_into(x, lower, upper) is x
+        np.testing.assert_array_equal(x, expected)
+
+
+class _Counting(Controller):
+    """Counts its ticks, and all instances' in ``calls``; ``uncopyable`` holds an object
+    deepcopy refuses (a generator)."""
+
+    calls = 0
+
+    def __init__(self, uncopyable: bool):
+        self.ticks = 0
+        self.thing = (i for i in range(1)) if uncopyable else [0]
+
+    def __call__(self, q, zeta, t, dt):
+        self.ticks += 1
+        _Counting.calls += 1
+
+
+def test_warm_up_ticks_a_copy_or_says_in_one_warning_why_it_cannot():
+    """A copyable controller is warmed up on a copy (its own state untouched, no
+    warning); one that cannot be copied is left untouched and a WarmUpWarning names the
+    controller and the reason, instead of skipping in silence."""
+    import warnings
+
+    ok, bad = _Counting(False), _Counting(True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ok.warm_up(None, None, 0.0, 0.1)
+    assert ok.ticks == 0 and _Counting.calls == 1  # the copy ticked
+    with pytest.warns(WarmUpWarning) as record:
+        bad.warm_up(None, None, 0.0, 0.1)
+    assert len(record) == 1
+    message = str(record[0].message)
+    assert "_Counting.warm_up: skipped" in message and "generator" in message
+    assert "\n" not in message and bad.ticks == 0 and _Counting.calls == 1

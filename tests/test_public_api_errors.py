@@ -24,6 +24,7 @@ import pytest
 import test_api_errors
 import test_collision_api_errors
 import test_control_api_errors
+import test_reports_api_errors
 import test_scenario_api_errors
 from api_fuzz import TALLY, Arg, Case, check_value, number
 
@@ -48,9 +49,12 @@ from usm_qp.tasks import FramePosition, JointPosture, LinearTask, Task, TaskKind
 
 MODULES = ("usm_qp", "usm_qp.kinematics", "usm_qp.tasks", "usm_qp.stack", "usm_qp.resolutions",
            "usm_qp.solvers", "usm_qp.collision", "usm_qp.guidance", "usm_qp.control",
-           "usm_qp.simulation", "usm_qp.scenarios", "usm_qp.bench", "usm_qp.reports")
+           "usm_qp.simulation", "usm_qp.simulation.runner", "usm_qp.tasks.collision_avoidance",
+           "usm_qp.scenarios", "usm_qp.bench", "usm_qp.reports.decorations",
+           "usm_qp.reports.display", "usm_qp.reports.progress", "usm_qp.reports.replay",
+           "usm_qp.reports.video", "usm_qp.reports.viewer")
 CASE_MODULES = (test_api_errors, test_collision_api_errors, test_control_api_errors,
-                test_scenario_api_errors)
+                test_scenario_api_errors, test_reports_api_errors)
 RECORD = "a record the library builds and returns (or a registry entry), not user input"
 ERROR = "an exception or warning class"
 TICK = "per-tick, trusts its arrays; checked at the boundary: "
@@ -59,10 +63,26 @@ EXEMPT = {
                      "Distances", "ExcludedPair", "GuidanceOutput", "LevelReport", "Module",
                      "MonteCarloPlan", "Obstacle", "ObstacleGeom", "PlannedScenario",
                      "RobotColliders", "RunRecord", "ScenarioBundle", "ScenarioResult",
-                     "ScenarioUse", "SelfDistances", "Solution", "StackRows", "TaskKind"),
+                     "ScenarioUse", "SelfDistances", "Solution", "StackRows", "TaskKind",
+                     "Tick", "RunLog", "Overlay", "Replayed"),
                     RECORD),
     **dict.fromkeys(("ConfigError", "FrameNotFound", "ModelError", "SolverNotFound",
-                     "TaskError", "UsmQpError", "BuoyancyWarning", "GuidanceWarning"), ERROR),
+                     "TaskError", "UsmQpError", "BuoyancyWarning", "GuidanceWarning",
+                     "RenderingError", "VideoWarning"), ERROR),
+    "callback_name": "names any object (its name, qualified name or class): nothing to refuse",
+    "Playback": "built by replay from the results folder's model (replay is a case)",
+    "RunProgress": "a terminal progress bar the command line builds from a checked scenario",
+    "choose_gl_backend": "called by the command line before MuJoCo loads (a flag from its "
+                         "parser); it sets this process's MUJOCO_GL",
+    "grab_screen": "a screenshot of a live X display (docs); needs a display, checks its "
+                   "path and display name",
+    **dict.fromkeys(("base_body", "open_encoder", "check_readable"),
+                    "called by FrameRenderer / LiveViewer / VideoRecorder on what they checked"),
+    **dict.fromkeys(("Decorations.measure", "Decorations.draw", "add_line", "add_path",
+                     "add_sphere", "annotate", "copy_state", "FrameRenderer.render",
+                     "LiveViewer.show", "Playback.show"),
+                    "per-frame, trusts its arrays; checked at the boundary: Decorations, "
+                    "FrameRenderer, VideoRecorder, LiveViewer and replay (their cases)"),
     "Robot": "built by Robot.from_mjcf (a case), which checks the file",
     "HydroModel": "built by the Simulator from its Robot (Simulator is a case)",
     "Task": "abstract; its constructor runs in every task's case (name, kind)",

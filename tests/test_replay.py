@@ -161,6 +161,53 @@ def test_replay_video_must_be_mp4(folder, tmp_path, capsys):
                      "must end in .mp4")
 
 
+def test_replay_video_into_a_folder_that_does_not_exist_yet(folder, tmp_path, capsys):
+    """``--video`` in missing folders creates them, as ``run --out`` does: the video is
+    written there (the run's frame count) and no temporary is left beside it."""
+    import imageio_ffmpeg
+
+    out = tmp_path / "none" / "deeper" / "x.mp4"
+    assert main(["replay", str(folder), "--video", str(out)]) == 0
+    assert f"; wrote {out}" in capsys.readouterr().out
+    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 20
+    assert [p.name for p in out.parent.iterdir()] == ["x.mp4"]
+
+
+def test_replay_video_below_a_file_names_the_users_path(folder, tmp_path, capsys):
+    """A --video whose folder would be below a file: one line naming the path given,
+    never an internal temporary one, and nothing created."""
+    (tmp_path / "plain").write_text("not a folder")
+    _one_line_exit_2(["replay", str(folder), "--video", str(tmp_path / "plain" / "x.mp4")],
+                     capsys, str(tmp_path / "plain"), "is not a folder")
+    assert [p.name for p in tmp_path.iterdir()] == ["plain"]
+
+
+def test_replay_whose_encoder_fails_says_so_and_writes_no_video(folder, tmp_path, capsys,
+                                                                monkeypatch):
+    """The encoder refusing the first frame (ffmpeg gone): the replay plays on, one
+    warning line names the user's OUT.mp4, the summary does not claim it was written."""
+    from usm_qp.reports import video
+
+    def gone(path, fps, size):
+        class Writer:
+            def send(self, frame):
+                raise OSError("[Errno 32] Broken pipe\n\nFFMPEG COMMAND:\nffmpeg ...")
+
+            def close(self):
+                pass
+        return Writer()
+
+    monkeypatch.setattr(video, "open_encoder", gone)
+    out = tmp_path / "r.mp4"
+    assert main(["replay", str(folder), "--video", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == (f"usm-qp: warning: video {out}: the encoder (ffmpeg) stopped at "
+                            "frame 1 (t = 0.00 s): [Errno 32] Broken pipe; no video is "
+                            "written, the run goes on\n")
+    assert "replayed 200 ticks" in captured.out and "wrote" not in captured.out
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_replay_viewer_without_a_display(folder, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

@@ -9,11 +9,14 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
+from usm_qp import DEFAULT_ROBOT, Robot
 from usm_qp.cli.run import InterruptStop
 from usm_qp.paths import TASKS_DIR
 from usm_qp.scenarios import load_scenario, run_scenario
+from usm_qp.scenarios.runner import initial_configuration
 from usm_qp.simulation.runner import Tick
 
 
@@ -40,16 +43,44 @@ def test_a_callback_that_ends_the_run_is_named():
     assert result.metrics["duration_s"] == pytest.approx(0.04)
 
 
+def _end_effector_distances(robot, log, goal) -> np.ndarray:
+    return np.array([np.linalg.norm(robot.state(q).position("end_effector") - goal)
+                     for q in log.q])
+
+
 def test_a_goal_reached_is_stopped_by_goal():
-    from usm_qp.scenarios.metrics import stopped_by
-    from usm_qp.simulation.runner import STOPPED_BY_CONTROLLER
+    """ca_single_tb with the goal 0.6 m ahead of the end effector: the run ends at the
+    first logged state within goal_tolerance of the goal (recomputed here from the log's
+    configurations), well before its duration; with stop_at_goal off it runs on."""
+    robot = Robot.from_mjcf(DEFAULT_ROBOT)
+    base = load_scenario(TASKS_DIR / "ca_single_tb.toml")
+    goal = robot.state(initial_configuration(robot, base)).position("end_effector")
+    goal = goal + [0.6, 0.0, 0.0]
+    sets = ("duration_s=5", f"avoidance.goal=[{goal[0]}, {goal[1]}, {goal[2]}]")
+    result = run_scenario(load_scenario(TASKS_DIR / "ca_single_tb.toml", sets=sets), robot)
+    assert result.metrics["stopped_by"] == "goal"
+    d = _end_effector_distances(robot, result.log, goal)
+    tolerance = base.avoidance.goal_tolerance
+    assert d[-1] < tolerance and (d[:-1] >= tolerance).all()  # ends at the first arrival
+    assert result.log.t[-1] < 4.0
+    assert result.metrics["duration_s"] == pytest.approx(result.log.t[-1] + 0.01)
+    on = run_scenario(load_scenario(TASKS_DIR / "ca_single_tb.toml", sets=(
+        *sets, "duration_s=2", "avoidance.stop_at_goal=false")), robot)
+    assert on.metrics["stopped_by"] == "duration" and len(on.log.t) == 200
+    assert _end_effector_distances(robot, on.log, goal).min() < tolerance  # it got there
 
-    class Log:
-        stopped_by = STOPPED_BY_CONTROLLER
 
-    assert stopped_by("collision_avoidance", Log()) == "goal"
-    assert stopped_by("path_following", Log()) == "path_end"
-    assert stopped_by("station_keeping", Log()) == "controller"
+def test_a_path_end_reached_is_stopped_by_path_end():
+    """A straight 1 m path ahead of the base (thruster_failure's controller, no fault):
+    the run ends at the first logged base position past the last waypoint, along the
+    track (x here), before its duration."""
+    sets = ("duration_s=30", "guidance.waypoints=[[0.0, 0.0, -10.0], [1.0, 0.0, -10.0]]",
+            "faults.thrusters=[]")
+    result = run_scenario(load_scenario(TASKS_DIR / "thruster_failure.toml", sets=sets))
+    assert result.metrics["stopped_by"] == "path_end"
+    along = result.log.q[:, 0]  # the base's position on the path's line, from its start
+    assert along[-1] >= 1.0 and (along[:-1] < 1.0).all()
+    assert result.log.t[-1] < 20.0 and len(result.log.t) < 3000
 
 
 def test_first_ctrl_c_asks_to_stop_and_a_second_interrupts_at_once():

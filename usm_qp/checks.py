@@ -9,7 +9,9 @@ names the argument and the problem::
 
 ``what`` is the argument's name as a user reads it (``"HQP: damping"``, ``"task 'x':
 gain"``). These checks run at construction time and at API boundaries, never on a
-control tick's hot path (checks in constructors, trusted data below them).
+control tick's hot path (checks in constructors, trusted data below them). The one
+per-tick function here, :func:`clip_into`, checks nothing: it keeps trusted arrays within
+their limits (joint references, thrust commands, integrators).
 """
 
 from __future__ import annotations
@@ -144,3 +146,11 @@ def as_nonnegative_vector(value, what: str, dim: int | None = None, *,
     if (a < 0).any():
         raise error(f"{what} must be >= 0, got {value!r}")
     return a
+
+
+def clip_into(x: np.ndarray, lower, upper, out: np.ndarray | None = None) -> np.ndarray:
+    """min(max(x, lower), upper) elementwise into ``out`` (default: x itself, in place),
+    returned: np.clip's numbers (NaN stays NaN) without its wrapper's ~1 us a call, for
+    the per-tick limits of the closed loop. Trusts its arguments (no checks)."""
+    out = x if out is None else out
+    return np.minimum(np.maximum(x, lower, out=out), upper, out=out)

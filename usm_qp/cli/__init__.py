@@ -13,13 +13,10 @@ import sys
 import warnings
 from importlib import metadata
 
+from usm_qp.cli import bench, replay, report, run, scenarios
+from usm_qp.cli.common import Parser, check_writable
+from usm_qp.errors import UsmQpError
 from usm_qp.reports.display import choose_gl_backend
-
-choose_gl_backend()  # MUJOCO_GL=egl on a headless Linux machine, before mujoco loads
-
-from usm_qp.cli import bench, replay, report, run, scenarios  # noqa: E402
-from usm_qp.cli.common import Parser, check_writable  # noqa: E402
-from usm_qp.errors import UsmQpError  # noqa: E402
 
 __all__ = ["build_parser", "check_writable", "main"]
 
@@ -103,7 +100,31 @@ def main(argv: list[str] | None = None) -> int:
         warnings.showwarning = shown
 
 
+def _asks_for_viewer(argv: list[str]) -> bool:
+    """Whether the command line opens the live viewer: ``--viewer`` (or an abbreviation
+    of it that the parser accepts), or ``replay`` without ``--video``. Read from the words
+    themselves, before the parser, whose choices load MuJoCo (and with it the OpenGL
+    back-end, :func:`usm_qp.reports.display.choose_gl_backend`)."""
+    end = argv.index("--") if "--" in argv else len(argv)
+    words = [w.split("=", 1)[0] for w in argv[:end]]
+    command = next((w for w in words if not w.startswith("-")), None)
+    if any(len(w) >= len("--vie") and "--viewer".startswith(w) for w in words):
+        return True
+    return command == "replay" and not any(
+        len(w) >= len("--vid") and "--video".startswith(w) for w in words)
+
+
+def _os_error_line(e: OSError) -> str:
+    """An OSError in one line: the file and the system's reason, or the first line of
+    the message when there is no reason (an encoder's broken pipe, as imageio says it)."""
+    if e.strerror:
+        return f"{e.filename}: {e.strerror}" if e.filename else e.strerror
+    text = str(e).strip()
+    return text.splitlines()[0] if text else type(e).__name__
+
+
 def _main(argv: list[str]) -> int:
+    choose_gl_backend(viewer=_asks_for_viewer(argv))  # before the parser loads MuJoCo
     args = build_parser().parse_args(argv)
     args.command_line = shlex.join(["usm-qp", *argv])
     try:
@@ -114,7 +135,7 @@ def _main(argv: list[str]) -> int:
         sys.stderr.write(f"usm-qp: error: {e}\n")
         return 2
     except OSError as e:
-        sys.stderr.write(f"usm-qp: error: {e.filename or ''}: {e.strerror}\n")
+        sys.stderr.write(f"usm-qp: error: {_os_error_line(e)}\n")
         return 2
     except KeyboardInterrupt:  # Ctrl-C: the viewer and the video are closed on the way
         sys.stderr.write("usm-qp: interrupted\n")

@@ -48,25 +48,29 @@ def _video_path(args: argparse.Namespace) -> Path | None:
 def _play(record, model, decorations, args: argparse.Namespace, speed: float,
           video: Path | None):
     """Replay through the viewer and / or into a temporary video that then replaces
-    ``video`` in one step (no half-written file, ever)."""
+    ``video`` in one step (no half-written file, ever; its folder is created as ``run
+    --out`` creates its own). The replay's summary, and whether the video was written
+    (False too when its encoder failed, with a warning)."""
     from usm_qp.reports.replay import replay
 
     with contextlib.ExitStack() as stack:
         partial = None
         if video is not None:
+            video.parent.mkdir(parents=True, exist_ok=True)
             tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix=f".{video.name}.",
                                                                   dir=video.parent))
             partial = Path(tmp) / "video.mp4"
         watch = open_watchers(model, decorations, viewer=args.viewer, speed=speed,
-                              video=partial)
+                              video=partial, video_shown_as=video)
         try:
             played = replay(record, watch.callbacks, model=model)
         except BaseException:
             watch.close(finished=False)
             raise
-        if watch.close(finished=True) is not None:
+        written = watch.close(finished=True) is not None
+        if written:
             partial.replace(video)
-    return played
+    return played, written
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -86,8 +90,8 @@ def run_command(args: argparse.Namespace) -> int:
         check_display()  # one line and exit 2 on a headless machine, before any work
     model = load_model(Path(record.model_path))
     decorations = Decorations.for_scenario(record.scenario, load_robot(record.scenario))
-    played = _play(record, model, decorations, args, speed, video)
+    played, written = _play(record, model, decorations, args, speed, video)
     print(f"replayed {played.ticks} ticks (t = 0 to {played.t_end:.2f} s) of {args.folder}"
-          + (f"; wrote {video}" if video else "")
+          + (f"; wrote {video}" if written else "")
           + ("; viewer closed" if played.stopped_by == "viewer" else ""))
     return 0

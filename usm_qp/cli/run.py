@@ -132,10 +132,11 @@ class InterruptStop:
 
 
 def _watched_run(scenario, args: argparse.Namespace, video: Path | None,
-                 interrupt: InterruptStop):
+                 interrupt: InterruptStop, out: Path):
     """Run the scenario with the viewer / video / progress bar asked for (and ``interrupt``
-    watching for Ctrl-C); the result, and the simulated time at which the viewer's window
-    was closed (None: it was not)."""
+    watching for Ctrl-C); the result, the simulated time at which the viewer's window
+    was closed (None: it was not) and the finished video (None: none, or it was dropped
+    when its encoder failed, with a warning)."""
     from usm_qp.scenarios.runner import load_robot, run_scenario
 
     robot = load_robot(scenario)
@@ -147,14 +148,15 @@ def _watched_run(scenario, args: argparse.Namespace, video: Path | None,
         model = simulation_model(scenario.robot_path, scenario.scene_path)
         decorations = Decorations.for_scenario(scenario, robot)
     watch = open_watchers(model, decorations, viewer=args.viewer, speed=check_speed(args),
-                          video=video, progress_s=scenario.duration_s, label=scenario.name)
+                          video=video, progress_s=scenario.duration_s, label=scenario.name,
+                          video_shown_as=out / "video.mp4")
     try:
         result = run_scenario(scenario, robot, on_tick=[*watch.callbacks, interrupt])
     except BaseException:
         watch.close(finished=False)
         raise
-    watch.close(finished=True)
-    return result, None if watch.viewer is None else watch.viewer.closed_at
+    finished = watch.close(finished=True)
+    return result, None if watch.viewer is None else watch.viewer.closed_at, finished
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -173,7 +175,7 @@ def run_command(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
         video = Path(tmp) / "video.mp4" if args.video else None
         with InterruptStop() as interrupt:
-            result, closed_at = _watched_run(scenario, args, video, interrupt)
+            result, closed_at, video = _watched_run(scenario, args, video, interrupt, out)
         write_outputs(result, out, formats=tuple(dict.fromkeys(("npz", *args.format))),
                       extra_files={"video.mp4": video} if video else None,
                       command=getattr(args, "command_line", None))

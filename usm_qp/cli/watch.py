@@ -77,9 +77,10 @@ class Watchers:
 
 def open_watchers(model, decorations: Decorations | None, *, viewer: bool, speed: float,
                   video: Path | None, progress_s: float | None = None,
-                  label: str = "run") -> Watchers:
-    """Open the viewer (first: it refuses a headless machine), the video and the
-    progress bar that were asked for; on a failure, close what was opened."""
+                  label: str = "run", video_shown_as: Path | None = None) -> Watchers:
+    """Open the viewer (first: it refuses a headless machine), the video (named
+    ``video_shown_as`` in its messages) and the progress bar that were asked for; on a
+    failure, close what was opened."""
     from usm_qp.reports.progress import RunProgress
     from usm_qp.reports.video import VideoRecorder
     from usm_qp.reports.viewer import LiveViewer
@@ -89,7 +90,7 @@ def open_watchers(model, decorations: Decorations | None, *, viewer: bool, speed
         if viewer:
             watch.viewer = LiveViewer(model, decorations, speed=speed)
         if video is not None:
-            watch.video = VideoRecorder(model, video, decorations)
+            watch.video = VideoRecorder(model, video, decorations, shown_as=video_shown_as)
         if progress_s is not None:
             watch.progress = RunProgress(progress_s, label)
     except BaseException:

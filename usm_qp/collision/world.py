@@ -117,13 +117,6 @@ class World:
                 np.column_stack([rc.bound_radius, rc.capsule]))
         return self._rc
 
-    @property
-    def robot_colliders(self) -> RobotColliders | None:
-        """The colliders of the robot this world was last queried with (None before its
-        first query): what a task built on the world can check its geometry names
-        against before its first tick."""
-        return self._rc if self._robot is not None else None
-
     # -- queries ---------------------------------------------------------------------
     def distance(self, state: KinematicState, name: str) -> Distance:
         """Signed distance from robot geometry ``name`` to the nearest obstacle (any

@@ -3,7 +3,9 @@
 Two methods (thesis sec. 3.2 and beyond it):
 
 * ``"pinv"``: the thesis' damped pseudoinverse u = T^T (T T^T + lambda^2 I)^-1 tau_c
-  (eq. 3.13), then clipped to each thruster's limits u_min,j <= u_j <= u_max,j;
+  (eq. 3.13), then clipped to each thruster's limits u_min,j <= u_j <= u_max,j; lambda 0
+  is the formula's limit, the Moore-Penrose pseudoinverse T^+ (least-squares wrench,
+  least thrust) for any rank of T(q);
 * ``"qp"``: the saturated QP min ||W (T u - tau_c)||^2 s.t. max(u_min, u_prev - du) <= u
   <= min(u_max, u_prev + du), solved lexicographically (stage 1: least wrench error;
   stage 2: least effort ||u||^2 keeping stage 1's wrench), so a demand that the bounds
@@ -81,7 +83,8 @@ class AllocationParams(Params):
     method: Method = F("pinv", "pinv (damped pseudoinverse + clip, thesis "
                                       "eq. 3.13) or qp (saturated QP)")
     solver: str = F("daqp", "QP back-end of the qp method (a qpsolvers name)", min_length=1)
-    damping: float = F(0.05, "lambda of the damped pseudoinverse [-]", ge=0.0)
+    damping: float = F(0.05, "lambda of the damped pseudoinverse [-]; 0: the Moore-Penrose "
+                       "pseudoinverse", ge=0.0)
     weights: tuple[PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat,
                    PositiveFloat] = F((1.0,) * 6, "wrench weights W, [surge .. yaw] [-]")
     rate_limit: float | None = F(None, "largest thrust change per allocation [N]; None: "
@@ -252,8 +255,10 @@ class ThrustAllocator:
         return f
 
     def pinv(self, T: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Damped pseudoinverse T^T (T T^T + lambda^2 I)^-1 tau, unclipped (eq. 3.13)."""
+        """Damped pseudoinverse T^T (T T^T + lambda^2 I)^-1 tau, unclipped (eq. 3.13); at
+        lambda 0 the Moore-Penrose T^+ tau, for any rank of T."""
         return self._factorised(T).inverse(self.damping) @ tau
+
     def _qp(self, T: np.ndarray, tau: np.ndarray, lb, ub) -> tuple[np.ndarray, bool]:
         try:
             return saturated_allocation(self._factorised(T), tau, lb, ub, self.weights,
@@ -278,7 +283,7 @@ class ThrustAllocator:
         u = np.empty(T.shape[1])
         if self.method == "pinv":
             if damped_allocation(T, tau, self.damping, lb, ub, u):
-                return u, False
+                return u, False  # else T T^T + lambda^2 I is singular to round-off: SVD
             return np.clip(self.pinv(T, tau), lb, ub), False
         if exact_allocation_in_bounds(T, tau, self.min_singular_value, lb, ub, u):
             return u, False

@@ -9,7 +9,11 @@ readable forms are :meth:`usm_qp.control.allocation.ThrustAllocator.pinv` (then
 these kernels against them and against numpy's SVD.
 
 * :func:`damped_allocation`: u = clip(T^T (T T^T + lambda^2 I)^-1 tau, lb, ub), the
-  thesis' damped pseudoinverse, by a Cholesky solve of the 6 x 6 system.
+  thesis' damped pseudoinverse, by a Cholesky solve of the 6 x 6 system. A pivot below
+  PIVOT_TOL x trace(T T^T + lambda^2 I) means the system is singular to round-off (lambda
+  0 on a rank-deficient T, or T nearly so): then it returns False and the caller takes
+  the reference's SVD (the Moore-Penrose pseudoinverse at lambda 0). Shipped dampings
+  (lambda^2 above ~1e-5 trace(T T^T)) stay well clear of the floor.
 * :func:`exact_allocation_in_bounds`: the QP method's step (a): the demand without its
   components along left singular directions of T weaker than ``min_singular_value``,
   then the exact minimum-norm solution T^+ demand; True when that solution reproduces
@@ -33,19 +37,24 @@ from usm_qp.jit import jit
 
 EXACT_TOL = 1e-9  # max |T u - demand| of an exact allocation (saturated_qp.exact_allocation)
 GRAM_RANK_TOL = 1e-12  # eigenvalues of T T^T below this x the largest count as zero
+PIVOT_TOL = 1e-7  # a Cholesky pivot below this x the trace: singular to round-off
 
 
 @jit
 def _cholesky_solve(M, b, y):
-    """y = M^-1 b for a symmetric positive definite M (n x n), by Cholesky; False when M
-    is not positive definite (to round-off)."""
+    """y = M^-1 b for a symmetric positive definite M (n x n), by Cholesky; False when a
+    pivot falls below PIVOT_TOL x trace(M) (M singular, or too near it to round-off)."""
     n = M.shape[0]
+    floor = 0.0
+    for j in range(n):
+        floor += M[j, j]
+    floor *= PIVOT_TOL
     L = np.zeros((n, n))
     for j in range(n):
         d = M[j, j]
         for k in range(j):
             d -= L[j, k] * L[j, k]
-        if not d > 0.0:
+        if not d > floor:
             return False
         L[j, j] = math.sqrt(d)
         for i in range(j + 1, n):
@@ -84,8 +93,8 @@ def _gram(T, damping):
 @jit
 def damped_allocation(T, tau, damping, lb, ub, u):
     """u (m,) = clip(T^T (T T^T + damping^2 I)^-1 tau, lb, ub) (thesis eq. 3.13);
-    False (u untouched) when T T^T + damping^2 I is singular (damping 0 on a rank-
-    deficient T)."""
+    False (u untouched) when T T^T + damping^2 I is singular to round-off (damping 0 on a
+    rank-deficient T): the caller then takes the SVD route."""
     n, m = T.shape
     y = np.empty(n)
     if not _cholesky_solve(_gram(T, damping), tau, y):

@@ -47,7 +47,7 @@ from typing import Literal
 import numpy as np
 from pydantic import model_validator
 
-from usm_qp.checks import as_vector
+from usm_qp.checks import as_vector, clip_into
 from usm_qp.collision import World
 from usm_qp.control.added_mass import AddedMassParams
 from usm_qp.control.allocation import ThrustAllocator
@@ -59,7 +59,7 @@ from usm_qp.control.controllers import (
     check_robot,
 )
 from usm_qp.control.deadlock import DeadlockMonitor, EscapePlanner
-from usm_qp.control.dynamic import DynamicController
+from usm_qp.control.dynamic import NO_ACCELERATION, DynamicController
 from usm_qp.errors import ControlError
 from usm_qp.guidance import desired_rotation
 from usm_qp.kinematics import Robot
@@ -162,9 +162,6 @@ class AvoidanceParams(Params):
             return self.damper_gain
         return max(self.ca_gain, 1e-3) * (self.influence_distance - self.safety_distance)
 
-
-_NO_ACCELERATION = np.zeros(6)  # V_dot_r of eq. 3.7: the references change tick by tick
-_NO_ACCELERATION.setflags(write=False)
 
 
 def _norm(v: np.ndarray) -> float:
@@ -352,9 +349,8 @@ class CollisionAvoidanceController(Controller):
         zeta_r = self.reference(state, t, dt)
         V_r = zeta_r[:6]
         joint_ref = self.joint_ref + zeta_r[6:] * dt  # clipped to the joint limits
-        self.joint_ref = np.minimum(np.maximum(joint_ref, self._joint_lower, out=joint_ref),
-                                    self._joint_upper, out=joint_ref)
-        tau_c = self.dynamic.wrench(M11, zeta[:6], V_r, _NO_ACCELERATION, dt)
+        self.joint_ref = clip_into(joint_ref, self._joint_lower, self._joint_upper)
+        tau_c = self.dynamic.wrench(M11, zeta[:6], V_r, NO_ACCELERATION, dt)
         t2 = time.perf_counter()
         result = self.allocator.allocate(T, tau_c)
         t3 = time.perf_counter()

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,6 +42,11 @@ from usm_qp.kinematics import Robot
 # the IK (targets, the other tasks' rows, the resolution) and the dynamic controller; the
 # thrust allocation.
 TIMING_PARTS = ("kinematics", "collision", "solve", "allocation")
+
+
+class WarmUpWarning(UserWarning):
+    """:meth:`Controller.warm_up` could not copy the controller and skipped the warm-up:
+    the run goes on, its first tick compiles the kernels (and its timing shows it)."""
 
 
 @dataclass
@@ -87,8 +93,11 @@ class Controller:
         integrators, references, warm starts) untouched."""
         try:
             probe = copy.deepcopy(self, {id(obj): obj for obj in self._shared()})
-        except (TypeError, RuntimeError, copy.Error):  # e.g. an object that cannot be copied
-            return  # no warm-up: the first tick compiles, only its timing suffers
+        except (TypeError, RuntimeError, copy.Error) as e:  # an object that cannot be copied
+            warnings.warn(f"{type(self).__name__}.warm_up: skipped, the controller cannot be "
+                          f"copied ({type(e).__name__}: {e}); the first tick compiles the "
+                          f"kernels, and its timing counts that", WarmUpWarning, stacklevel=2)
+            return
         probe(q, zeta, t, dt)
 
     def diagnostics(self) -> dict:

@@ -22,10 +22,15 @@ import numpy as np
 import pinocchio as pin
 from pydantic import field_validator
 
+from usm_qp.checks import clip_into
 from usm_qp.errors import ControlError
 from usm_qp.params import F, Params
 
 Vec6 = tuple[float, float, float, float, float, float]
+# V_dot_r of eq. 3.7 where the reference's rate is not modelled (path following's LOS
+# reference, collision avoidance's IK references, both recomputed tick by tick)
+NO_ACCELERATION = np.zeros(6)
+NO_ACCELERATION.setflags(write=False)
 
 
 def _six(value):
@@ -103,10 +108,9 @@ class DynamicController:
                      dt: float) -> np.ndarray:
         """a^b of eq. 3.7 [m/s^2, rad/s^2]; integrates V_r - V over dt [s]."""
         error = V_r - V
-        integral = self.integral + error * dt  # clipped to +-integral_limit (np.clip's
-        limit = self.integral_limit  # min(max(x, -l), l), without its wrapper's cost)
-        self.integral = np.minimum(np.maximum(integral, -limit, out=integral), limit,
-                                   out=integral)
+        integral = self.integral + error * dt
+        limit = self.integral_limit
+        self.integral = clip_into(integral, -limit, limit)  # anti-windup: +-integral_limit
         return V_r_dot + self.kp * error + self.ki * self.integral
 
     def wrench(self, M11: np.ndarray, V: np.ndarray, V_r: np.ndarray, V_r_dot: np.ndarray,

@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from usm_qp.checks import clip_into
 from usm_qp.control.added_mass import AddedMassParams
 from usm_qp.control.allocation import ThrustAllocator
 from usm_qp.control.controllers import (
@@ -30,7 +31,7 @@ from usm_qp.control.controllers import (
     check_allocator,
     check_robot,
 )
-from usm_qp.control.dynamic import DynamicController
+from usm_qp.control.dynamic import NO_ACCELERATION, DynamicController
 from usm_qp.errors import ControlError
 from usm_qp.guidance import LineOfSightGuidance, end_references
 from usm_qp.kinematics import Robot
@@ -38,9 +39,6 @@ from usm_qp.params import F, Params
 from usm_qp.resolutions import Resolution
 from usm_qp.stack import Stack
 from usm_qp.tasks import FramePosition, JointPosture, JointsOnly
-
-_NO_ACCELERATION = np.zeros(6)  # V_dot_r of eq. 3.7 (the WLOS reference's is not modelled)
-_NO_ACCELERATION.setflags(write=False)
 
 
 class ConfigurationParams(Params):
@@ -127,8 +125,7 @@ class PathFollowing(Controller):
         self.front.desired, self.rear.desired = p_f, p_r
         qdot = self.resolution.solve(self.stack, state).zeta[6:]
         joint_ref = self.joint_ref + qdot * dt  # clipped to the joint limits
-        self.joint_ref = np.minimum(np.maximum(joint_ref, self._joint_lower, out=joint_ref),
-                                    self._joint_upper, out=joint_ref)
+        self.joint_ref = clip_into(joint_ref, self._joint_lower, self._joint_upper)
 
     def __call__(self, q, zeta, t, dt) -> ControlOutput:
         t0 = time.perf_counter()
@@ -143,7 +140,7 @@ class PathFollowing(Controller):
         self.done = self.guidance.params.stop_at_end and g.finished
         if self.configuration is not None:
             self._configuration_step(state, p_b, R_b, g.v_los, dt)
-        tau_c = self.dynamic.wrench(M11, zeta[:6], g.V_ref, _NO_ACCELERATION, dt)
+        tau_c = self.dynamic.wrench(M11, zeta[:6], g.V_ref, NO_ACCELERATION, dt)
         t2 = time.perf_counter()
         result = self.allocator.allocate(T, tau_c)
         t3 = time.perf_counter()

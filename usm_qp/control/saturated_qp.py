@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 import usm_qp.solvers as solvers
+from usm_qp.control.allocation_kernel import PIVOT_TOL
 from usm_qp.solvers import QPSolveError
 
 STAGE1_REG = 1e-9  # keeps stage 1 strictly convex (only used for unreachable demands)
@@ -48,12 +49,28 @@ class Factors:
         return self.key[0] == T.shape and self.key[1] == T.tobytes()
 
     def inverse(self, damping: float) -> np.ndarray:
-        """T^T (T T^T + damping^2 I)^-1 (m x 6), the damped pseudoinverse of eq. 3.13."""
+        """T^T (T T^T + damping^2 I)^-1 (m x 6), the damped pseudoinverse of eq. 3.13.
+
+        Solved as written while damping^2 >= PIVOT_TOL x trace(T T^T + damping^2 I) (its
+        condition number is then below 1 / PIVOT_TOL); else, as the compiled kernel does
+        too, through the SVD: sum_i s_i / (s_i^2 + damping^2) v_i u_i^T, the same matrix
+        without forming T T^T. At damping 0 that is the formula's limit, the Moore-Penrose
+        pseudoinverse T^+ (singular values cut as :meth:`rank` cuts them): T^+ tau is the
+        least-squares wrench with the least thrust, also where T T^T is singular (a
+        straight USM has no roll authority).
+        """
         inverse = self._inverses.get(damping)
         if inverse is None:
             T = self.T
-            inverse = self._inverses[damping] = np.linalg.solve(
-                T @ T.T + damping**2 * np.eye(T.shape[0]), T).T
+            G = T @ T.T + damping**2 * np.eye(T.shape[0])
+            if damping**2 >= PIVOT_TOL * np.trace(G):
+                inverse = np.linalg.solve(G, T).T
+            else:
+                U, s, Vt = self.svd()
+                k = self.rank() if damping == 0.0 else len(s)  # s / (s^2 + damping^2)
+                s = s[:k]
+                inverse = (Vt[:k].T * (s / (s**2 + damping**2))) @ U[:, :k].T
+            self._inverses[damping] = inverse
         return inverse
 
     def svd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

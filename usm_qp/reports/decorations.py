@@ -108,6 +108,17 @@ class Decorations:
         if not isinstance(self.robot, Robot):
             raise ParameterError(f"Decorations: robot must be a usm_qp.Robot, got "
                                  f"{type(self.robot).__name__}")
+        if not isinstance(self.name, str):
+            raise ParameterError(f"Decorations: name must be text (the caption's title), "
+                                 f"got {self.name!r}")
+        if self.world is not None and not isinstance(self.world, World):
+            raise ParameterError(f"Decorations: world must be a usm_qp.collision.World or "
+                                 f"None, got {type(self.world).__name__}")
+        if isinstance(self.caps, str) or not isinstance(self.caps, list | tuple) or not all(
+                isinstance(c, str) for c in self.caps):
+            raise ParameterError(f"Decorations: caps must be a list of CAP frame names, got "
+                                 f"{self.caps!r}")
+        self.caps = tuple(self.caps)
         if self.caps and not isinstance(self.world, World):
             raise ParameterError("Decorations: caps are measured against a World; give "
                                  "world=World.from_mjcf(scene)")
@@ -125,10 +136,17 @@ class Decorations:
     def for_scenario(cls, scenario, robot: Robot) -> Decorations:
         """What a scenario's run shows: the path of a path-following run; the goal, R_o
         and the CAPs against the scene's obstacles of a collision-avoidance run."""
+        from usm_qp.scenarios.config import Scenario
         from usm_qp.scenarios.guided import build_world
         from usm_qp.scenarios.guided_metrics import plot_context
         from usm_qp.scenarios.runner import initial_configuration
 
+        if not isinstance(scenario, Scenario):
+            raise ParameterError(f"Decorations.for_scenario: scenario must be a Scenario "
+                                 f"(load_scenario), got {type(scenario).__name__}")
+        if not isinstance(robot, Robot):
+            raise ParameterError(f"Decorations.for_scenario: robot must be a usm_qp.Robot, "
+                                 f"got {type(robot).__name__}")
         context = plot_context(scenario, initial_configuration(robot, scenario))
         world = None
         if context["mode"] == "collision_avoidance":

@@ -3,12 +3,14 @@
 MuJoCo reads ``MUJOCO_GL`` once, when ``mujoco`` is first imported, and uses it only for
 the offscreen :class:`mujoco.Renderer` (``egl``: a headless context on the GPU or in
 Mesa's software rasteriser; ``glfw`` or unset: a hidden GLFW window, which needs a
-display). The passive viewer (``mujoco.viewer``) always opens a GLFW window on the
-display, whatever ``MUJOCO_GL`` says. So the command line picks ``egl`` only where
-there is no display (Linux servers, CI) and otherwise leaves the variable as the user
-set it, or unset (:func:`choose_gl_backend`): a viewer never runs with a back-end
-chosen for a headless machine, and ``egl``, which MuJoCo refuses outright on macOS and
-Windows, is never forced there.
+display that answers). The passive viewer (``mujoco.viewer``) always opens a GLFW
+window on the display, whatever ``MUJOCO_GL`` says. So on Linux the command line picks
+``egl`` for every command that opens no viewer, display or not (a ``DISPLAY`` that is
+set but does not answer, as in a detached ssh session, cannot stop a video), and leaves
+``MUJOCO_GL`` unset when a viewer is asked for (:func:`choose_gl_backend`): a viewer and
+its video then share GLFW on the display the viewer checked. A value the user set is
+always kept, and ``egl``, which MuJoCo refuses outright on macOS and Windows, is never
+forced there.
 
 A GLFW initialisation failure inside the viewer's own thread ends the whole process, so
 :func:`check_display` asks GLFW first, from Python, for a display and a window it can
@@ -29,13 +31,15 @@ class RenderingError(UsmQpError):
     video encoder."""
 
 
-def choose_gl_backend() -> str | None:
-    """Set ``MUJOCO_GL`` for this process before MuJoCo loads: ``egl`` on a Linux machine
-    without a display (headless offscreen rendering); otherwise MuJoCo's own default
-    (GLFW, on the display the viewer uses too). A value the user set is kept. Returns
-    the value in force (None: unset); once ``mujoco`` is imported it changes nothing."""
-    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    if "mujoco" not in sys.modules and sys.platform.startswith("linux") and headless:
+def choose_gl_backend(viewer: bool = False) -> str | None:
+    """Set ``MUJOCO_GL`` for this process before MuJoCo loads: ``egl`` on Linux unless a
+    ``viewer`` is asked for and there is a display (headless offscreen rendering, which
+    needs no display); otherwise MuJoCo's own default (GLFW, on the display the viewer
+    uses too). A value the user set is kept. Returns the value in force (None: unset);
+    once ``mujoco`` is imported it changes nothing."""
+    has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if "mujoco" not in sys.modules and sys.platform.startswith("linux") and not (
+            viewer and has_display):
         os.environ.setdefault("MUJOCO_GL", "egl")
     return os.environ.get("MUJOCO_GL")
 

@@ -13,6 +13,7 @@ and ``controller`` are None. Tick k shows the state at ``t[k]``.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,6 +53,8 @@ class Replayed:
 
 def load_model(path: Path) -> mujoco.MjModel:
     """The MuJoCo model of a results folder (a ResultsError when it cannot be loaded)."""
+    if not isinstance(path, str | os.PathLike):
+        raise ResultsError(f"load_model: path must be a file path, got {path!r}")
     try:
         return mujoco.MjModel.from_xml_path(str(path))
     except ValueError as e:
@@ -81,7 +84,10 @@ def replay(record, on_tick: OnTick | Sequence[OnTick], model: mujoco.MjModel | N
     if not (hasattr(record, "arrays") and hasattr(record, "model_path")):
         raise ResultsError(f"replay: record must be a loaded results folder "
                            f"(load_results(folder)), got {type(record).__name__}")
-    model = model if model is not None else load_model(Path(record.model_path))
+    if model is not None and not isinstance(model, mujoco.MjModel):
+        raise ResultsError(f"replay: model must be a mujoco.MjModel or None (the folder's), "
+                           f"got {type(model).__name__}")
+    model = model if model is not None else load_model(record.model_path)
     t, q, zeta = _series(record.arrays, model, str(getattr(record, "folder", "results")))
     playback = Playback(model)
     for k in range(len(t)):

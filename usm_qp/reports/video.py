@@ -11,6 +11,10 @@ follows the robot's base, the body of the model's free joint.
 Offscreen rendering uses ``MUJOCO_GL`` (``egl`` headless; see
 :mod:`usm_qp.reports.display`). MP4 needs imageio-ffmpeg (the ``video`` extra, which
 ships its own ffmpeg).
+
+A video never ends a run: when the encoder fails (ffmpeg killed, the disk full) or the
+finished file cannot be read back, the recorder drops the video, removes the partial
+file and says why in one :class:`VideoWarning`; the run, and its results, go on.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import ctypes
 import functools
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -30,7 +35,7 @@ import numpy as np
 from usm_qp.checks import as_float, as_int
 from usm_qp.errors import ModelError, ParameterError
 from usm_qp.kinematics.mujoco_convert import q_from_qpos
-from usm_qp.reports.decorations import Decorations, add_path
+from usm_qp.reports.decorations import Decorations
 from usm_qp.reports.display import RenderingError
 
 FPS = 10.0  # frames per simulated second of a run's video
@@ -61,6 +66,12 @@ def return_freed_memory() -> None:
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL("libc.so.6").malloc_trim(0)
+
+
+def _first_line(error: BaseException) -> str:
+    """The first line of an error's message (imageio-ffmpeg appends the whole command)."""
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
 
 
 def annotate(frame: np.ndarray, lines: Sequence[str]) -> np.ndarray:
@@ -105,6 +116,13 @@ class FrameRenderer:
     def __init__(self, mj_model: mujoco.MjModel, width: int = 640, height: int = 480, *,
                  track_body: str | None = None, distance: float = CAMERA_DISTANCE):
         _check_size(1.0, width, height)
+        if not isinstance(mj_model, mujoco.MjModel):
+            raise ParameterError(f"video: the model must be a mujoco.MjModel, got "
+                                 f"{type(mj_model).__name__}")
+        if track_body is not None and (not isinstance(track_body, str) or not track_body):
+            raise ParameterError(f"video: track_body must be a body name or None, got "
+                                 f"{track_body!r}")
+        distance = as_float(distance, "video: camera distance [m]", gt=0.0)
         self.model = copy.deepcopy(mj_model)
         try:
             self.body = base_body(self.model) if track_body is None else \
@@ -120,7 +138,8 @@ class FrameRenderer:
             self.renderer = mujoco.Renderer(self.model, height, width)
         except Exception as e:  # no GL context: say so in one line
             raise RenderingError(f"cannot render video (MUJOCO_GL="
-                                 f"{os.environ.get('MUJOCO_GL', 'unset')}): {e}") from e
+                                 f"{os.environ.get('MUJOCO_GL', 'unset')}): {_first_line(e)}; "
+                                 "without a usable display, set MUJOCO_GL=egl") from e
         self.data = mujoco.MjData(self.model)
         self.camera = mujoco.MjvCamera()  # a free camera re-aimed at the body every frame
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -145,20 +164,52 @@ class FrameRenderer:
         return_freed_memory()
 
 
+class VideoWarning(UserWarning):
+    """A video was dropped (its encoder failed, or it has no frames); the run goes on."""
+
+
+def check_readable(path: Path) -> None:
+    """Raise OSError unless ffmpeg reads ``path`` back as a video (its index, the moov
+    atom, is written last, so a file whose encoder died lacks it)."""
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(path))
+    try:
+        next(reader)  # the header: size, fps, duration
+    finally:
+        reader.close()
+
+
 class VideoRecorder:
     """On-tick callback writing a frame every ``1 / fps`` simulated seconds (from the
     first tick on) to the MP4 ``path``, streamed (module docstring). :meth:`close` (or
     :meth:`finish`, which the closed loop calls when it ends) finishes the file;
-    :meth:`abort` removes it."""
+    :meth:`abort` removes it. ``shown_as``: the file's name in messages (default
+    ``path``; the command line writes to a temporary file that it then moves).
+
+    A failing encoder drops the video (module docstring): :attr:`dropped` says why, and
+    :meth:`close` returns None."""
 
     name = "video"
 
     def __init__(self, mj_model: mujoco.MjModel, path: Path,
                  decorations: Decorations | None = None, *, fps: float = FPS,
-                 width: int = 640, height: int = 480, distance: float = CAMERA_DISTANCE):
+                 width: int = 640, height: int = 480, distance: float = CAMERA_DISTANCE,
+                 shown_as: str | os.PathLike | None = None):
         _check_size(fps, width, height)
+        if not isinstance(path, str | os.PathLike):
+            raise ParameterError(f"video: path must be a file path (str or os.PathLike), "
+                                 f"got {type(path).__name__}")
+        if decorations is not None and not isinstance(decorations, Decorations):
+            raise ParameterError(f"video: decorations must be a Decorations or None, got "
+                                 f"{type(decorations).__name__}")
         self.path, self.fps, self.decorations = Path(path), float(fps), decorations
+        if not self.path.parent.is_dir() or self.path.is_dir():
+            raise ParameterError(f"video: path {self.path}: " + (
+                "is a folder" if self.path.is_dir() else "its folder does not exist"))
+        self.shown_as = str(self.path if shown_as is None else shown_as)
         self.frames, self._t0, self._closed = 0, None, False
+        self.dropped: str | None = None  # why the video was dropped (None: it was not)
         self.renderer = FrameRenderer(mj_model, width, height, distance=distance)
         try:
             self.writer = open_encoder(self.path, self.fps, (width, height))
@@ -168,6 +219,8 @@ class VideoRecorder:
 
     def __call__(self, tick) -> None:
         """Render and stream the tick's state when a frame is due (never stops a run)."""
+        if self._closed:
+            return
         if self._t0 is None:
             self._t0 = tick.t
         elif tick.t < self._t0 + self.frames / self.fps - TIME_EPS:
@@ -177,7 +230,14 @@ class VideoRecorder:
         if self.decorations is not None:
             overlay = self.decorations.measure(q_from_qpos(qpos), tick.t)
             draw, lines = functools.partial(self.decorations.draw, overlay=overlay), overlay.lines
-        self.writer.send(self.renderer.render(qpos, draw, lines))
+        frame = self.renderer.render(qpos, draw, lines)
+        try:
+            self.writer.send(frame)
+        except (OSError, StopIteration) as e:  # ffmpeg gone: its pipe is broken
+            self.renderer.close()
+            self._drop(f"the encoder (ffmpeg) stopped at frame {self.frames + 1} "
+                       f"(t = {tick.t:.2f} s): {_first_line(e)}")
+            return
         self.frames += 1
 
     def finish(self) -> None:
@@ -185,39 +245,37 @@ class VideoRecorder:
         loop, so that the memory is free before the run's metrics are computed)."""
         self.close()
 
-    def close(self) -> Path:
-        """Finish the video file (once); returns its path."""
+    def close(self) -> Path | None:
+        """Finish the video file (once) and check that it reads back; returns its path,
+        or None when the video was dropped."""
         if not self._closed:
             self._closed = True
             self.renderer.close()
+            try:
+                self.writer.close()
+                if not self.frames:
+                    raise OSError("no frame was rendered")
+                check_readable(self.path)
+            except OSError as e:
+                self._drop(f"the encoder (ffmpeg) did not finish the file: {_first_line(e)}")
+        return None if self.dropped else self.path
+
+    def _drop(self, why: str) -> None:
+        """Give the video up (the renderer already closed): close the encoder, remove
+        the partial file, say why in one warning."""
+        self._closed, self.dropped = True, why
+        with contextlib.suppress(Exception):
             self.writer.close()
-        return self.path
+        self.path.unlink(missing_ok=True)
+        warnings.warn(f"video {self.shown_as}: {why}; no video is written, the run goes on",
+                      VideoWarning, stacklevel=2)
 
     def abort(self) -> None:
         """Stop without a video: close the encoder and remove the (partial) file."""
+        self._closed = True
         try:
-            self.close()
+            self.renderer.close()
+            with contextlib.suppress(Exception):
+                self.writer.close()
         finally:
             self.path.unlink(missing_ok=True)
-
-
-def render_video(mj_model: mujoco.MjModel, qpos: np.ndarray, path: Path, *, fps: float = 20.0,
-                 width: int = 640, height: int = 480, waypoints: np.ndarray | None = None,
-                 captions: Sequence[Sequence[str]] | None = None,
-                 track_body: str | None = None, distance: float = CAMERA_DISTANCE) -> Path:
-    """Render the states ``qpos`` (F x nq, MuJoCo order) to the MP4 ``path``, one frame
-    each, streamed; ``waypoints`` (W x 3) drawn as the path, ``captions[k]`` written on
-    frame k. The camera follows ``track_body``, by default the robot's base."""
-    _check_size(fps, width, height)
-    renderer = FrameRenderer(mj_model, width, height, track_body=track_body,
-                             distance=distance)
-    draw = None if waypoints is None else \
-        functools.partial(add_path, waypoints=np.asarray(waypoints, dtype=float))
-    try:
-        writer = open_encoder(Path(path), fps, (width, height))
-        for k, qp in enumerate(np.asarray(qpos)):
-            writer.send(renderer.render(qp, draw, captions[k] if captions is not None else ()))
-        writer.close()
-    finally:
-        renderer.close()
-    return Path(path)

@@ -26,7 +26,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from usm_qp.checks import as_float
+from usm_qp.checks import as_bool, as_float
+from usm_qp.errors import ParameterError
 from usm_qp.kinematics.mujoco_convert import q_from_qpos
 from usm_qp.reports.decorations import Decorations
 from usm_qp.reports.display import RenderingError, check_display
@@ -64,10 +65,15 @@ class LiveViewer:
     def __init__(self, model: mujoco.MjModel, decorations: Decorations | None = None, *,
                  speed: float = 1.0, show_ui: bool = False):
         speed = as_float(speed, "LiveViewer: speed", gt=0.0)
+        show_ui = as_bool(show_ui, "LiveViewer: show_ui")
+        if decorations is not None and not isinstance(decorations, Decorations):
+            raise ParameterError(f"LiveViewer: decorations must be a Decorations or None, "
+                                 f"got {type(decorations).__name__}")
+        own_model = copy_model(model)  # checks the model before any window opens
         check_display()
         import mujoco.viewer
 
-        self.model = copy_model(model)
+        self.model = own_model
         self.data = mujoco.MjData(self.model)
         self.decorations, self.speed = decorations, speed
         self.closed_at: float | None = None  # simulated time the window was closed at
@@ -138,6 +144,9 @@ def copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
     """An independent copy of a MuJoCo model (the viewer's panels may change options)."""
     import copy
 
+    if not isinstance(model, mujoco.MjModel):
+        raise ParameterError(f"viewer: the model must be a mujoco.MjModel, got "
+                             f"{type(model).__name__}")
     return copy.deepcopy(model)
 
 
@@ -153,6 +162,10 @@ def grab_screen(path: Path, display: str | None = None) -> Path:
     except ImportError:
         raise RenderingError("a screenshot needs imageio-ffmpeg: pip install "
                              "'usm-qp[video]'") from None
+    if not isinstance(path, str | os.PathLike) or (display is not None
+                                                   and not isinstance(display, str)):
+        raise ParameterError(f"grab_screen: path must be a file path and display a name "
+                             f"such as ':99' or None, got {path!r}, {display!r}")
     display = display or os.environ.get("DISPLAY")
     if not display:
         raise RenderingError("a screenshot needs an X display (DISPLAY is not set)")

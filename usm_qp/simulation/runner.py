@@ -34,6 +34,7 @@ from operator import itemgetter
 import mujoco
 import numpy as np
 
+from usm_qp.checks import as_float, clip_into
 from usm_qp.control.allocation import SATURATION_TOL
 from usm_qp.control.controllers import TIMING_PARTS, ControlOutput
 from usm_qp.errors import DivergenceError, SimulationError
@@ -212,7 +213,7 @@ def _joint_reference(out: ControlOutput, joint_ref: np.ndarray, dt: float, lower
     ``joint_rate`` integrated over ``dt`` and kept within the joint limits, else held."""
     if out.joint_rate is not None:
         ref = joint_ref + out.joint_rate * dt
-        return np.minimum(np.maximum(ref, lower, out=ref), upper, out=ref)
+        return clip_into(ref, lower, upper)
     return joint_ref if out.joint_ref is None else out.joint_ref
 
 
@@ -222,6 +223,37 @@ def _notify(callbacks: tuple[OnTick, ...], tick: Tick) -> tuple[str | None, floa
     began = time.perf_counter()
     stop = [f for f in callbacks if f(tick)]
     return (callback_name(stop[0]) if stop else None), time.perf_counter() - began
+
+
+def _tick_count(sim, controller, duration, control_dt) -> int:
+    """The number of ticks of a run, after checking its arguments (SimulationError
+    naming the argument): a Simulator, a callable controller, a finite duration > 0 and
+    a finite control period > 0 that fits at least once."""
+    if not isinstance(sim, Simulator):
+        raise SimulationError(f"run: sim must be a usm_qp.simulation.Simulator, got "
+                              f"{type(sim).__name__}")
+    if not callable(controller):
+        raise SimulationError(f"run: controller must be callable as controller(q, zeta, t, "
+                              f"dt), got {type(controller).__name__}")
+    duration = as_float(duration, "run: duration [s]", error=SimulationError, gt=0.0)
+    control_dt = as_float(control_dt, "run: control_dt [s]", error=SimulationError, gt=0.0)
+    n = int(round(duration / control_dt))
+    if n < 1:
+        raise SimulationError(f"run: duration {duration:g} s is less than one control period "
+                              f"(control_dt = {control_dt:g} s): there is no tick to run")
+    return n
+
+
+def _check_first_output(out, m: int) -> None:
+    """The controller's first output (checked once, on the first tick): a ControlOutput
+    whose thrust is a vector of the robot's ``m`` thrusters."""
+    if not isinstance(out, ControlOutput):
+        raise SimulationError(f"run: the controller must return a ControlOutput, got "
+                              f"{type(out).__name__}")
+    shape = np.shape(out.thrust)
+    if shape != (m,):
+        raise SimulationError(f"run: the controller's thrust has shape {shape}, expected "
+                              f"({m},): one command per thruster of the robot")
 
 
 def run(sim: Simulator, controller, duration: float, control_dt: float,
@@ -234,14 +266,14 @@ def run(sim: Simulator, controller, duration: float, control_dt: float,
     all called after every tick's step; a callback's ``finish()`` method, if it has one,
     once the loop has ended. The run ends early once the controller sets a true
     ``done`` (goal or path end reached) or a callback returns True; the log holds the
-    ticks up to that one and :attr:`RunLog.stopped_by` says which.
+    ticks up to that one and :attr:`RunLog.stopped_by` says which. The arguments are
+    checked here, and the controller's first output once (a ControlOutput with one
+    thrust per thruster), each a SimulationError naming what is wrong; later ticks are
+    trusted.
     """
     callbacks = tick_callbacks(on_tick)
+    n = _tick_count(sim, controller, duration, control_dt)
     schedule = FaultSchedule(faults)
-    n = int(round(duration / control_dt))
-    if n < 1:
-        raise SimulationError(f"run: duration {duration:g} s is less than one control period "
-                              f"({control_dt:g} s): there is no tick to run")
     series = _Series(sim, n)
     _warm_up(sim, controller, control_dt)
     with frozen_heap():  # the compiler's leftovers out of the collector's sight
@@ -272,6 +304,8 @@ def _ticks(sim: Simulator, controller, control_dt: float, schedule: FaultSchedul
         if schedule.pending:
             schedule.apply_due(sim, controller, t)
         out = controller(rows_q[k], rows_zeta[k], t, dt)
+        if k == 0:  # the output's type and width, once: the loop then trusts them
+            _check_first_output(out, sim.n_thrusters)
         _check_command(out, t)
         joint_ref = _joint_reference(out, joint_ref, dt, lower, upper)
         sim.step(dt, out.thrust, joint_ref)

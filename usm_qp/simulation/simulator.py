@@ -44,6 +44,7 @@ from usm_qp.checks import (
     as_matrix,
     as_nonnegative_vector,
     as_vector,
+    clip_into,
 )
 from usm_qp.control.added_mass import added_mass_table
 from usm_qp.errors import ModelError, SimulationError
@@ -363,8 +364,7 @@ class Simulator:
         no actuator input, so the thrust may be set after it).
         """
         m, d = self.model, self.data
-        cmd = np.minimum(np.maximum(thrust_cmd, self.thrust_lower, out=self._cmd),
-                         self.thrust_upper, out=self._cmd)
+        cmd = clip_into(thrust_cmd, self.thrust_lower, self.thrust_upper, out=self._cmd)
         if self.failed:  # broken actuators: held at 0 or at their stuck thrust
             cmd[self._failed_idx] = self._failed_val
         if joint_ref is not None:

@@ -27,7 +27,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from usm_qp.collision import World, kernels
+from usm_qp.collision.distances import check_influence
 from usm_qp.errors import ModelError, TaskError
+from usm_qp.kinematics import Robot
 from usm_qp.tasks.base import Task, TaskKind, TaskRows, check_gain, check_vector
 from usm_qp.tasks.position_norm import PositionNorm
 
@@ -53,10 +55,12 @@ def check_world(world, what: str) -> World:
     return world
 
 
-def check_geometries(world: World, geometries, what: str) -> tuple[str, ...]:
-    """``geometries`` (a list or tuple of robot geometry names) as a tuple; each checked
-    now against the robot the world already knows (:attr:`World.robot_colliders`: a
-    ModelError listing the valid names), else at the first query."""
+def check_geometries(world: World, geometries, what: str,
+                     robot: Robot | None = None) -> tuple[str, ...]:
+    """``geometries`` (a list or tuple of robot geometry names) as a tuple. The names
+    are checked now against ``robot``'s colliders when the robot is given (a ModelError
+    listing the valid names); a world serves any robot, so without one they are checked
+    at the first query, against the robot of the state queried."""
     if isinstance(geometries, str) or not isinstance(geometries, list | tuple):
         raise TaskError(f"{what}: geometries must be a list of robot geometry names (CAPs "
                         f"such as 'cap_e', modules), got {geometries!r}")
@@ -64,8 +68,11 @@ def check_geometries(world: World, geometries, what: str) -> tuple[str, ...]:
         if not isinstance(g, str) or not g:
             raise TaskError(f"{what}: each robot geometry must be a name, got {g!r} in "
                             f"geometries")
-    colliders = world.robot_colliders
-    if colliders is not None:
+    if robot is not None:
+        if not isinstance(robot, Robot):
+            raise TaskError(f"{what}: robot must be a usm_qp.Robot or None, got "
+                            f"{type(robot).__name__}")
+        colliders = world.colliders(robot)
         for g in geometries:
             colliders.collider_index(g)
     return tuple(geometries)
@@ -75,7 +82,8 @@ class WorldQuery:
     """The World's rows for some robot geometries at one kinematic state, computed once.
 
     ``geometries`` (CAPs and/or modules; None: every collider) against every obstacle
-    closer than ``influence`` [m] (inf: every obstacle, whatever its distance).
+    closer than ``influence`` [m] (inf: every obstacle, whatever its distance); the
+    names are checked against ``robot`` when given, else at the first query.
     :meth:`at` runs :meth:`usm_qp.collision.World.distances` the first time it sees a
     state update and returns the same rows until the next one (a
     :class:`~usm_qp.kinematics.KinematicState` gets a new read-only ``q`` at every
@@ -84,10 +92,12 @@ class WorldQuery:
     """
 
     def __init__(self, world, geometries: Sequence[str] | None = None,
-                 influence: float = math.inf):
-        self.world = world
-        self.geometries = None if geometries is None else tuple(geometries)
-        self.influence = influence
+                 influence: float = math.inf, robot: Robot | None = None):
+        self.world = check_world(world, "WorldQuery")
+        checked = check_geometries(world, () if geometries is None else geometries,
+                                   "WorldQuery", robot)
+        self.geometries = None if geometries is None else checked
+        self.influence = check_influence(influence, "WorldQuery: influence")
         self._state, self._q = _UNSET, None
         self._rows: Distances | None = None
         self._nearest: dict[int, int] = {}
@@ -110,10 +120,19 @@ class WorldQuery:
         if k is None:
             rows = np.flatnonzero(D.F[:, 0] == i)
             if not len(rows):
-                raise ModelError(f"no finite distance from {geometry!r} to any obstacle "
-                                 f"within {self.influence:g} m")
+                self._no_row(geometry)
             k = self._nearest[i] = int(rows[D.F[rows, 2].argmin()])
         return D.F[k]
+
+
+    def _no_row(self, geometry: str) -> None:
+        """Why :meth:`nearest` has no row for ``geometry``: outside the query, or no
+        obstacle at a finite distance within the influence."""
+        if self.geometries is not None and geometry not in self.geometries:
+            raise ModelError(f"WorldQuery.nearest: geometry {geometry!r} is not among the "
+                             f"query's geometries ({', '.join(self.geometries)})")
+        raise ModelError(f"no finite distance from {geometry!r} to any obstacle within "
+                         f"{self.influence:g} m")
 
 
 class CollisionAvoidance(Task):
@@ -123,7 +142,9 @@ class CollisionAvoidance(Task):
     (``module_3``); ``radius`` is R_o [m], ``gain`` K_CA [1/s], ``goal`` the desired
     position [m] whose direction v_d = goal - p decides deactivation. ``query``: a
     :class:`WorldQuery` (influence inf) shared with other CA tasks, which must cover
-    ``geometry``; None: the task's own.
+    ``geometry``; None: the task's own. ``robot``: the robot the task serves, against
+    whose colliders ``geometry`` is checked now (None: at the first :meth:`rows`, against
+    the state's robot; a world serves any robot).
 
     Activation (eq. 4.19): active once sigma < R_o. Deactivation (eq. 4.20): inactive
     once sigma >= R_o and v_n^T v_d >= 0, with v_n = p - p_o the vector from the closest
@@ -133,14 +154,15 @@ class CollisionAvoidance(Task):
     """
 
     def __init__(self, world, geometry: str = "cap_e", radius: float = 1.0, gain: float = 1.0,
-                 goal=None, name: str | None = None, query: WorldQuery | None = None):
+                 goal=None, name: str | None = None, query: WorldQuery | None = None,
+                 robot: Robot | None = None):
         super().__init__(f"collision_avoidance[{geometry}]" if name is None else name,
                          TaskKind.EQUALITY)
         self.world = check_world(world, f"task {self.name!r}")
         if not isinstance(geometry, str):
             raise TaskError(f"task {self.name!r}: geometry must be a robot geometry name "
                             f"(a CAP such as 'cap_e', or a module), got {geometry!r}")
-        self.geometry = check_geometries(world, [geometry], f"task {self.name!r}")[0]
+        self.geometry = check_geometries(world, [geometry], f"task {self.name!r}", robot)[0]
         self.radius = _positive(self.name, "radius R_o", radius)
         self.gain = check_gain(self.name, gain, 1)
         self.goal = None if goal is None else check_vector(self.name, "goal", goal, 3)
@@ -196,15 +218,18 @@ class VelocityDamper(Task):
     None means the whole body (every CAP and every module). With d_dot = 0 at d = d_s, a
     kinematic loop that honours the rows never brings d below d_s (for small steps).
     Its World query is :attr:`query` (a :class:`WorldQuery`), which an owner may run
-    first to time it.
+    first to time it. ``robot``: as for :class:`CollisionAvoidance` (checks the names
+    now).
     """
 
     def __init__(self, world, geometries: Sequence[str] | None = None, influence: float = 1.0,
-                 safety: float = 0.1, gain: float = 0.5, name: str = "velocity_damper"):
+                 safety: float = 0.1, gain: float = 0.5, name: str = "velocity_damper",
+                 robot: Robot | None = None):
         super().__init__(name, TaskKind.INEQUALITY)
         self.world = check_world(world, f"task {name!r}")
-        self.geometries = (None if geometries is None else
-                           check_geometries(world, geometries, f"task {name!r}"))
+        checked = check_geometries(world, () if geometries is None else geometries,
+                                   f"task {name!r}", robot)  # the robot too, when given
+        self.geometries = None if geometries is None else checked
         self.influence = _positive(name, "influence distance d_i", influence)
         self.safety = _positive(name, "safety distance d_s", safety, allow_zero=True)
         if self.safety >= self.influence:
@@ -231,11 +256,12 @@ class VelocityDamper(Task):
 
 
 def collision_avoidance_tasks(world, geometries: Sequence[str] = ("cap_e", "cap_b", "cap_r"),
-                              radius: float = 1.0, gain: float = 1.0,
-                              goal=None) -> list[CollisionAvoidance]:
-    """One thesis CA task per geometry (thesis T = {tau_CA,e, tau_CA,b, tau_CA,r})."""
+                              radius: float = 1.0, gain: float = 1.0, goal=None,
+                              robot: Robot | None = None) -> list[CollisionAvoidance]:
+    """One thesis CA task per geometry (thesis T = {tau_CA,e, tau_CA,b, tau_CA,r});
+    ``robot``: as for :class:`CollisionAvoidance`."""
     check_world(world, "collision_avoidance_tasks")
-    geometries = check_geometries(world, geometries, "collision_avoidance_tasks")
+    geometries = check_geometries(world, geometries, "collision_avoidance_tasks", robot)
     return [CollisionAvoidance(world, g, radius, gain, goal) for g in geometries]
 
 
