@@ -20,6 +20,7 @@ nav:
       - Micro benchmarks: benchmarks.md
       - Scenario benchmark (quick): bench/bench.md
       - Every scenario x resolution: scenarios_bench/bench.md
+      - The full bench (306 runs): full_bench/bench.md
       - Benches on a Dask cluster: dask.md
   - Reliability: reliability.md
   - Thesis to code: thesis_map.md
