@@ -96,17 +96,19 @@ def element_name(mj, obj, i: int) -> str:
     return mujoco.mj_id2name(mj, obj, i) or ""
 
 
-def compile_mjcf(path: Path):
-    """MuJoCo's compiled model of a robot file; ModelError when it is missing or invalid."""
+def compile_mjcf(path: Path, what: str = "robot"):
+    """MuJoCo's compiled model of an MJCF file (``what``: "robot", "scene"); ModelError
+    when it is missing or does not compile."""
     import mujoco
 
-    if not path.is_file():
-        raise ModelError(f"{path}: robot description not found")
+    if not Path(path).is_file():
+        raise ModelError(f"{path}: {what} file not found")
     try:
         return mujoco.MjModel.from_xml_path(str(path))
     except ValueError as e:  # MuJoCo reports XML and compile errors as ValueError
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ModelError(f"{path}: malformed or invalid MJCF ({first})") from e
+        raise ModelError(f"{path}: MuJoCo cannot compile this {what}, malformed or invalid "
+                         f"MJCF ({first})") from e
 
 
 class MjcfReader:

@@ -32,27 +32,6 @@ def rank_of(s):
 
 
 @jit
-def damped_pinv_apply(Jk, vk, damping):
-    """J^dagger v, J^dagger = J^T (J J^T + lambda^2 I)^-1 (thesis eq. 3.3, 3.5); exact
-    minimum-norm pseudoinverse (rank cut above) when ``damping = 0``."""
-    m, n = Jk.shape
-    if m == 0:
-        return np.zeros(n)
-    if damping > 0.0:
-        if m == 1:  # J J^T + lambda^2 is a positive scalar
-            row = Jk[0]
-            return row * (vk[0] / (np.dot(row, row) + damping * damping))
-        M = Jk @ Jk.T
-        for i in range(m):
-            M[i, i] += damping * damping
-        return Jk.T @ np.linalg.solve(M, vk)
-    U, s, Vt = decompose(Jk)
-    k = rank_of(s)
-    y = (np.ascontiguousarray(U[:, :k]).T @ vk) / s[:k]
-    return np.ascontiguousarray(Vt[:k]).T @ y
-
-
-@jit
 def householder_qr(B):
     """Complete QR of a tall B (n x m, m <= n) by Householder reflections: Q (n x n,
     orthogonal) and R (m x m, upper triangular) with B = Q[:, :m] R.

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from usm_qp.errors import ModelError
+from usm_qp.kinematics.layout import compile_mjcf
 
 SCENE_PREFIX = "scene/"  # obstacles of an obstacle-only scene, in the composed model
 _O = mujoco.mjtObj
@@ -32,16 +33,6 @@ _GEOM = ("type", "size", "pos", "quat", "contype", "conaffinity", "condim", "fri
 _SITE = ("pos", "quat")
 _ACTUATOR = ("trntype", "gear", "ctrllimited", "ctrlrange", "forcelimited", "forcerange",
              "gaintype", "gainprm", "biastype", "biasprm", "dyntype", "dynprm")
-
-
-def _compile(path: Path, what: str) -> mujoco.MjModel:
-    if not Path(path).is_file():
-        raise ModelError(f"{path}: {what} file not found")
-    try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as e:  # MuJoCo reports XML and compile errors as ValueError
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ModelError(f"{path}: MuJoCo cannot compile this {what} ({first})") from e
 
 
 def _name(mj, obj, i: int) -> str:
@@ -141,14 +132,14 @@ def simulation_model(robot, scene: str | Path | None = None) -> mujoco.MjModel:
         raise ModelError(f"simulation_model: robot must be a usm_qp.Robot or its MJCF path, "
                          f"got {robot!r}")
     path = Path(path)
-    robot_model = _compile(path, "robot")
+    robot_model = compile_mjcf(path, "robot")
     if scene is None:
         return robot_model
     if not isinstance(scene, str | Path):
         raise ModelError(f"simulation_model: scene must be a scene file path or None, got "
                          f"{scene!r}")
     scene = Path(scene)
-    scene_model = _compile(scene, "scene")
+    scene_model = compile_mjcf(scene, "scene")
     if scene_model.njnt == 0 and scene_model.nu == 0:
         return compose(path, scene)
     why = robot_difference(robot_model, scene_model)
